@@ -1,0 +1,86 @@
+"""The one interface every controller implements.
+
+A controller maps the measured state and a reference to the four virtual inputs:
+
+* ``x``: plant state, shape (12,), layout :mod:`sim_bridge.state` (inertial, z up, SI).
+* ``ref``: reference, shape (11,), layout :mod:`autopilot.reference`.
+* ``dt``: control period, s. ``saturated``: whether the last allocation clipped a rotor.
+* returns ``U = [U1 (N), U2, U3, U4 (N m)]``, shape (4,).
+
+Each implementation is a compiled law ``law(x, ref, gains, state, saturated, dt, u_out)``
+working on two flat float arrays: ``gains`` (the design, fixed between re-designs) and
+``state`` (what the law remembers between steps: filter or integrator states). The
+Python class owns those arrays and designs the gains; :func:`autopilot.controllers.control`
+dispatches on ``kind`` so the same compiled loop runs any of them.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from sim_bridge.vehicle import VehicleParams
+
+KIND_PD = 0
+KIND_LQR = 1
+KIND_LQI = 2
+
+
+class Controller(ABC):
+    """Base class: holds ``gains`` and ``state`` and runs the compiled law."""
+
+    kind: int
+    name: str
+
+    def __init__(self, vehicle: VehicleParams) -> None:
+        self.vehicle = vehicle
+        self.gains = np.zeros(0)
+        self.state = np.zeros(1)
+
+    def compute(self, x: np.ndarray, ref: np.ndarray, dt: float, saturated: bool = False) -> np.ndarray:
+        """One control step: return U1..U4 for state ``x`` and reference ``ref``."""
+        from . import control  # the dispatcher lives beside the laws
+
+        x = np.ascontiguousarray(x, dtype=float)
+        ref = np.ascontiguousarray(ref, dtype=float)
+        if x.shape != (12,) or ref.shape != (11,):
+            raise ValueError(f"compute: x must have shape (12,) and ref (11,), got {x.shape} and {ref.shape}")
+        u = np.empty(4)
+        control(self.kind, x, ref, self.gains, self.state, bool(saturated), float(dt), u)
+        return u
+
+    @abstractmethod
+    def reset(self) -> None:
+        """Forget the law's memory (filters, integrators)."""
+
+    @abstractmethod
+    def info(self) -> dict:
+        """The design as plain numbers (gains, weights) for reports."""
+
+
+def as_weight(value, size: int, field: str, definite: bool) -> np.ndarray:
+    """Turn a diagonal (sequence) or full matrix into a checked symmetric weight matrix.
+
+    ``definite`` asks for positive definite (R); otherwise positive semidefinite (Q).
+    Raises ValueError naming ``field`` and the offending value.
+    """
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 1:
+        if arr.shape != (size,):
+            raise ValueError(f"{field}: expected {size} diagonal entries, got {arr.shape[0]}")
+        mat = np.diag(arr)
+    elif arr.shape == (size, size):
+        mat = arr
+    else:
+        raise ValueError(f"{field}: expected {size} entries or a {size}×{size} matrix, got shape {arr.shape}")
+    if not np.all(np.isfinite(mat)):
+        raise ValueError(f"{field}={arr.tolist()}: entries must be finite")
+    if not np.allclose(mat, mat.T):
+        raise ValueError(f"{field}: matrix must be symmetric")
+    eig = np.linalg.eigvalsh(mat)
+    if definite and eig.min() <= 0.0:
+        raise ValueError(f"{field}={arr.tolist()}: must be positive definite (smallest eigenvalue {eig.min():g})")
+    if not definite and eig.min() < -1e-12:
+        raise ValueError(f"{field}={arr.tolist()}: must be positive semidefinite (smallest eigenvalue {eig.min():g})")
+    return mat

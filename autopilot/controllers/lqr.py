@@ -1,0 +1,157 @@
+"""LQR on the 12-state hover model (paper §III-B), gains from python-control's ``lqr``.
+
+Q = diag(5, 5, 1, 5, 5, 15, …) and R = I are Table II's; the paper leaves the attitude
+and rate weights as "…". We fill them by Bryson's rule, Q_ii = 1 / (largest acceptable
+value)²: 0.5 rad for φ, θ, ψ (→ 4) and 2 rad/s for p, q, r (→ 0.25).
+
+The hover model is linearised at ψ = 0; since the dynamics do not depend on ψ, position
+and velocity errors are rotated into the current heading frame before K is applied,
+which makes the same gain valid at any yaw.
+
+Tilt limit: read as a cascade, the roll/pitch torque that K makes from the position,
+velocity (and, for LQI, integral) errors equals K_φφ·φ_implied (K_θθ·θ_implied): the
+linear law asks for an unbounded tilt when the errors are large (a 1.9 m/s velocity step
+asks LQI for 70°), and the vehicle flips. That outer part is clamped to what the law
+would command for an implied tilt of ``max_tilt`` (0.6 rad, the PD cascade's limit). In
+the linear range it changes nothing; only the corners of scenario 3 reach it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import control as ct
+import numpy as np
+from sim_bridge.jit import jit
+
+from ..linear_model import hover_model
+from ..mathutil import clamp, wrap_pi
+from .base import KIND_LQR, Controller, as_weight
+
+DEFAULT_Q = (5.0, 5.0, 1.0, 5.0, 5.0, 15.0, 4.0, 4.0, 4.0, 0.25, 0.25, 0.25)
+DEFAULT_R = (1.0, 1.0, 1.0, 1.0)
+
+# Gains layout shared by LQR and LQI: K_x (4×12, row-major), then these.
+G_K = 0
+G_MG = 48
+G_ACC_FF = 49
+G_G = 50
+G_MASS = 51
+G_MAX_TILT = 52
+N_LQR_GAINS = 53
+
+
+@jit
+def state_error(x, ref, gains, e):
+    """e = x − x_ref (12,), positions and velocities in the heading frame.
+
+    With ``accel_ff`` the reference attitude is the tilt that produces the reference
+    acceleration (small angle), as it would be at the reference's equilibrium.
+    """
+    psi = x[8]
+    c, s = math.cos(psi), math.sin(psi)
+    dx, dy = x[0] - ref[0], x[1] - ref[1]
+    dvx, dvy = x[3] - ref[3], x[4] - ref[4]
+    e[0] = c * dx + s * dy
+    e[1] = -s * dx + c * dy
+    e[2] = x[2] - ref[2]
+    e[3] = c * dvx + s * dvy
+    e[4] = -s * dvx + c * dvy
+    e[5] = x[5] - ref[5]
+    phi_r = 0.0
+    theta_r = 0.0
+    if gains[G_ACC_FF] != 0.0:
+        g = gains[G_G]
+        theta_r = (c * ref[6] + s * ref[7]) / g
+        phi_r = -(-s * ref[6] + c * ref[7]) / g
+    e[6] = x[6] - phi_r
+    e[7] = x[7] - theta_r
+    e[8] = wrap_pi(psi - ref[9])
+    e[9] = x[9]
+    e[10] = x[10]
+    e[11] = x[11] - ref[10]
+
+
+@jit
+def outer_terms(gains, e, u_out):
+    """u_out = −K[:, 0:6] e[0:6]: the part of −K e made by position and velocity errors."""
+    for i in range(4):
+        acc = 0.0
+        for j in range(6):
+            acc -= gains[G_K + 12 * i + j] * e[j]
+        u_out[i] = acc
+
+
+@jit
+def finish(gains, e, u_out):
+    """Clamp the outer roll/pitch torques to the tilt limit, add −K[:, 6:12] e[6:12] and m g."""
+    tilt = gains[G_MAX_TILT]
+    for i, col in ((1, 6), (2, 7)):
+        lim = abs(gains[G_K + 12 * i + col]) * tilt
+        u_out[i] = clamp(u_out[i], -lim, lim)
+    for i in range(4):
+        acc = 0.0
+        for j in range(6, 12):
+            acc -= gains[G_K + 12 * i + j] * e[j]
+        u_out[i] += acc
+    u_out[0] += gains[G_MG]
+
+
+@jit
+def lqr_law(x, ref, gains, st, saturated, dt, u_out):
+    e = np.empty(12)
+    state_error(x, ref, gains, e)
+    outer_terms(gains, e, u_out)
+    finish(gains, e, u_out)
+    if gains[G_ACC_FF] != 0.0:
+        u_out[0] += gains[G_MASS] * ref[8]
+    if u_out[0] < 0.0:
+        u_out[0] = 0.0
+
+
+def pack_common(vehicle, k_x: np.ndarray, accel_ff: bool, max_tilt: float, size: int) -> np.ndarray:
+    g = np.zeros(size)
+    g[G_K : G_K + 48] = k_x.ravel()
+    g[G_MG] = vehicle.mass * vehicle.gravity
+    g[G_ACC_FF] = 1.0 if accel_ff else 0.0
+    g[G_G] = vehicle.gravity
+    g[G_MASS] = vehicle.mass
+    g[G_MAX_TILT] = max_tilt
+    return g
+
+
+def check_tilt(max_tilt: float) -> float:
+    if not (isinstance(max_tilt, (int, float)) and 0.0 < max_tilt < math.pi / 2):
+        raise ValueError(f"max_tilt={max_tilt!r}: must be in (0, π/2) rad")
+    return float(max_tilt)
+
+
+class LQRController(Controller):
+    """u = −K (x − x_ref) + [m g, 0, 0, 0] with K = lqr(A, B, Q, R)."""
+
+    kind = KIND_LQR
+    name = "lqr"
+
+    def __init__(self, vehicle, q=DEFAULT_Q, r=DEFAULT_R, max_tilt: float = 0.6, accel_ff: bool = False) -> None:
+        super().__init__(vehicle)
+        self.q = as_weight(q, 12, "LQR Q", definite=False)
+        self.r = as_weight(r, 4, "LQR R", definite=True)
+        self.a, self.b = hover_model(vehicle)
+        self.k, self.p, self.cl_eigs = ct.lqr(self.a, self.b, self.q, self.r)
+        self.accel_ff = bool(accel_ff)
+        self.max_tilt = check_tilt(max_tilt)
+        self.gains = pack_common(vehicle, self.k, self.accel_ff, self.max_tilt, N_LQR_GAINS)
+        self.state = np.zeros(1)
+
+    def reset(self) -> None:
+        pass
+
+    def info(self) -> dict:
+        return {
+            "controller": self.name,
+            "Q_diag": np.diag(self.q).tolist(),
+            "R_diag": np.diag(self.r).tolist(),
+            "K": self.k.tolist(),
+            "max_tilt": self.max_tilt,
+            "accel_ff": self.accel_ff,
+        }

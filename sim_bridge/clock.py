@@ -1,0 +1,81 @@
+"""The clock between autopilot and plant: one fixed step = control, allocation, RK4.
+
+``closed_loop_step`` is the single definition of a step; the offline loop
+(:func:`run_loop`) and the real-time vehicle both call it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from sim_bridge.jit import jit
+
+from autopilot.controllers import control
+from autopilot.mixer import allocate
+
+from .plant import PLANT_NONFINITE, plant_step
+
+# run_loop status codes and their reasons.
+RUN_OK = 0
+RUN_NONFINITE = 1
+RUN_TILT = 2
+RUN_SPEED = 3
+RUN_POSITION = 4
+RUN_CONTROL_NONFINITE = 5
+REASONS = {
+    RUN_OK: "ok",
+    RUN_NONFINITE: "plant state became non-finite",
+    RUN_TILT: "attitude beyond the sane limit (roll or pitch)",
+    RUN_SPEED: "speed beyond the sane limit",
+    RUN_POSITION: "position beyond the sane limit",
+    RUN_CONTROL_NONFINITE: "controller output non-finite",
+}
+
+# Sane bounds: past these the run is declared diverged.
+LIMIT_TILT = math.radians(80.0)
+LIMIT_SPEED = 50.0  # m/s
+LIMIT_POSITION = 1.0e4  # m
+
+
+@jit
+def closed_loop_step(x, ref, fext, kind, gains, cstate, saturated_prev, vp, dt, u_out, omega_sq_out):
+    """Advance ``x`` by one step. Returns (status, saturated) with status a RUN_* code."""
+    control(kind, x, ref, gains, cstate, saturated_prev, dt, u_out)
+    for i in range(4):
+        if not math.isfinite(u_out[i]):
+            for j in range(4):
+                omega_sq_out[j] = 0.0
+            return RUN_CONTROL_NONFINITE, False
+    saturated = allocate(u_out, vp, omega_sq_out)
+    if plant_step(x, omega_sq_out, fext, vp, dt) == PLANT_NONFINITE:
+        return RUN_NONFINITE, saturated
+    if abs(x[6]) > LIMIT_TILT or abs(x[7]) > LIMIT_TILT:
+        return RUN_TILT, saturated
+    if x[3] * x[3] + x[4] * x[4] + x[5] * x[5] > LIMIT_SPEED * LIMIT_SPEED:
+        return RUN_SPEED, saturated
+    if abs(x[0]) > LIMIT_POSITION or abs(x[1]) > LIMIT_POSITION or abs(x[2]) > LIMIT_POSITION:
+        return RUN_POSITION, saturated
+    return RUN_OK, saturated
+
+
+@jit
+def run_loop(x, refs, forces, kind, gains, cstate, vp, dt, xs, us, oms, sats):
+    """Fly n = ``us.shape[0]`` steps from ``x``; fill xs (n+1, 12), us, oms (n, 4), sats (n,).
+
+    ``refs`` and ``forces`` need at least n rows (row k is used over step k).
+
+    Returns (status, steps_done). On divergence the arrays after ``steps_done`` are untouched.
+    """
+    n = us.shape[0]
+    for i in range(12):
+        xs[0, i] = x[i]
+    sat = False
+    for k in range(n):
+        status, sat = closed_loop_step(x, refs[k], forces[k], kind, gains, cstate, sat, vp, dt, us[k], oms[k])
+        sats[k] = sat
+        if status != RUN_OK:
+            return status, k
+        for i in range(12):
+            xs[k + 1, i] = x[i]
+    return RUN_OK, n
