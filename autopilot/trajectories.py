@@ -152,9 +152,14 @@ class Helix(Trajectory):
 
     def describe(self):
         return {
-            **super().describe(), "radius_m": self.radius, "period_s": self.period,
-            "climb_m_s": self.climb, "z0_m": self.z0, "speed_m_s": self.radius * self.omega,
-            "ramp_s": self.ramp, "yaw": "tangent" if self.yaw_tangent else "fixed 0",
+            **super().describe(),
+            "radius_m": self.radius,
+            "period_s": self.period,
+            "climb_m_s": self.climb,
+            "z0_m": self.z0,
+            "speed_m_s": self.radius * self.omega,
+            "ramp_s": self.ramp,
+            "yaw": "tangent" if self.yaw_tangent else "fixed 0",
         }
 
 
@@ -163,11 +168,18 @@ class FigureEight(Trajectory):
 
     name = "figure8"
 
-    def __init__(self, a: float = 3.0, b: float = 3.0, period: float = 20.0, z: float = 2.0,
-                 duration: float = 40.0) -> None:
+    def __init__(
+        self, a: float = 3.0, b: float = 3.0, period: float = 20.0, z: float = 2.0, duration: float = 40.0
+    ) -> None:
         if not (period > 0 and duration > 0):
             raise ValueError(f"figure8 period={period!r}, duration={duration!r}: must be > 0")
-        self.a, self.b, self.period, self.z, self.duration = float(a), float(b), float(period), float(z), float(duration)
+        self.a, self.b, self.period, self.z, self.duration = (
+            float(a),
+            float(b),
+            float(period),
+            float(z),
+            float(duration),
+        )
         self.omega = 2.0 * math.pi / self.period
 
     def sample(self, t):
@@ -220,7 +232,7 @@ class Polyline(Trajectory):
 
     def path(self, spacing: float = 0.01):
         pts = [self.vertices[0:1]]
-        for a, b in zip(self.vertices[:-1], self.vertices[1:]):
+        for a, b in zip(self.vertices[:-1], self.vertices[1:], strict=True):
             n = max(1, int(math.ceil(np.linalg.norm(b - a) / spacing)))
             pts.append(a + (b - a) * (np.arange(1, n + 1) / n)[:, None])
         return np.vstack(pts)
@@ -234,8 +246,13 @@ class Polyline(Trajectory):
         return self.cum[sharp] / self.speed
 
     def describe(self):
-        return {**super().describe(), "speed_m_s": self.speed, "length_m": float(self.cum[-1]),
-                "vertices": len(self.vertices), "sharp_corners": int(len(self.corners))}
+        return {
+            **super().describe(),
+            "speed_m_s": self.speed,
+            "length_m": float(self.cum[-1]),
+            "vertices": len(self.vertices),
+            "sharp_corners": int(len(self.corners)),
+        }
 
 
 def letters_mav(height: float = 2.0, z: float = 2.0, speed: float = 1.0) -> Polyline:
@@ -251,10 +268,19 @@ def letters_mav(height: float = 2.0, z: float = 2.0, speed: float = 1.0) -> Poly
     x_a = w + gap
     x_v = 2 * (w + gap)
     pts2d = [
-        (0, 0), (0, h), (w / 2, h / 2), (w, h), (w, 0),  # M
-        (x_a, 0), (x_a + w / 2, h), (x_a + w, 0),  # A legs
-        (x_a + 3 * w / 4, h / 2), (x_a + w / 4, h / 2),  # back up the right leg, A's bar
-        (x_v, h), (x_v + w / 2, 0), (x_v + w, h),  # to V, V
+        (0, 0),
+        (0, h),
+        (w / 2, h / 2),
+        (w, h),
+        (w, 0),  # M
+        (x_a, 0),
+        (x_a + w / 2, h),
+        (x_a + w, 0),  # A legs
+        (x_a + 3 * w / 4, h / 2),
+        (x_a + w / 4, h / 2),  # back up the right leg, A's bar
+        (x_v, h),
+        (x_v + w / 2, 0),
+        (x_v + w, h),  # to V, V
     ]
     verts = np.array([(x, y, z) for x, y in pts2d], dtype=float)
     return Polyline(verts, speed=speed, yaw=0.0, name="letters")

@@ -8,11 +8,9 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-from sim_bridge.jit import jit
-
 from autopilot.controllers import control
 from autopilot.mixer import allocate
+from sim_bridge.jit import jit
 
 from .plant import PLANT_NONFINITE, plant_step
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from sim_bridge.jit import jit
 
 from .vehicle import (
@@ -94,12 +95,7 @@ def rigid_body_derivatives(x, u1, u2, u3, u4, omega_r, fext, vp, out):
 
 @jit
 def _signed_rotor_sum(omega_sq):
-    return (
-        math.sqrt(omega_sq[0])
-        - math.sqrt(omega_sq[1])
-        + math.sqrt(omega_sq[2])
-        - math.sqrt(omega_sq[3])
-    )
+    return math.sqrt(omega_sq[0]) - math.sqrt(omega_sq[1]) + math.sqrt(omega_sq[2]) - math.sqrt(omega_sq[3])
 
 
 @jit

@@ -87,6 +87,14 @@ def simulate(
     )
     k = steps + 1  # rows of xs that were filled
     return SimResult(
-        t=t[:k], x=xs[:k], ref=refs[:k], u=us[:steps], omega_sq=oms[:steps], saturated=sats[:steps],
-        force=forces[:steps], dt=dt, status=int(status), steps=int(steps),
+        t=t[:k],
+        x=xs[:k],
+        ref=refs[:k],
+        u=us[:steps],
+        omega_sq=oms[:steps],
+        saturated=sats[:steps],
+        force=forces[:steps],
+        dt=dt,
+        status=int(status),
+        steps=int(steps),
     )

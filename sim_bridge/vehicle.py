@@ -108,7 +108,7 @@ class VehicleParams:
         a[P_MINV : P_MINV + 16] = np.linalg.inv(self.mixer()).ravel()
         return a
 
-    def replace(self, **changes) -> "VehicleParams":
+    def replace(self, **changes) -> VehicleParams:
         """A copy with some fields changed (validated like a new one)."""
         unknown = set(changes) - {f.name for f in fields(self)}
         if unknown:

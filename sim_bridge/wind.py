@@ -52,5 +52,9 @@ class ConstantForce(Disturbance):
         return on[:, None] * self.vector[None, :]
 
     def describe(self):
-        return {"name": self.name, "force_N": self.vector.tolist(), "t_on_s": self.t_on,
-                "t_off_s": self.t_off if math.isfinite(self.t_off) else None}
+        return {
+            "name": self.name,
+            "force_N": self.vector.tolist(),
+            "t_on_s": self.t_on,
+            "t_off_s": self.t_off if math.isfinite(self.t_off) else None,
+        }

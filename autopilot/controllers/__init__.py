@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 from sim_bridge.jit import jit
-
 from sim_bridge.vehicle import VehicleParams
 
 from .base import KIND_LQI, KIND_LQR, KIND_PD, Controller
@@ -35,6 +34,15 @@ def make_controller(name: str, vehicle: VehicleParams | None = None, **options) 
 
 
 __all__ = [
-    "BY_KIND", "CONTROLLERS", "Controller", "KIND_LQI", "KIND_LQR", "KIND_PD",
-    "LQIController", "LQRController", "PDController", "control", "make_controller",
+    "BY_KIND",
+    "CONTROLLERS",
+    "Controller",
+    "KIND_LQI",
+    "KIND_LQR",
+    "KIND_PD",
+    "LQIController",
+    "LQRController",
+    "PDController",
+    "control",
+    "make_controller",
 ]

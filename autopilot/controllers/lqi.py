@@ -15,6 +15,7 @@ import math
 
 import control as ct
 import numpy as np
+
 from sim_bridge.jit import jit
 
 from ..linear_model import augmented_model

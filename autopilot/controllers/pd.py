@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+
 from sim_bridge.jit import jit
 
 from ..mathutil import clamp, wrap_pi
@@ -92,8 +93,16 @@ class PDController(Controller):
     ) -> None:
         super().__init__(vehicle)
         values = dict(
-            kp_att=kp_att, kd_att=kd_att, kp_yaw=kp_yaw, kd_yaw=kd_yaw, kp_z=kp_z, kd_z=kd_z,
-            kp_xy=kp_xy, kd_xy=kd_xy, n_filter=n_filter, max_tilt=max_tilt,
+            kp_att=kp_att,
+            kd_att=kd_att,
+            kp_yaw=kp_yaw,
+            kd_yaw=kd_yaw,
+            kp_z=kp_z,
+            kd_z=kd_z,
+            kp_xy=kp_xy,
+            kd_xy=kd_xy,
+            n_filter=n_filter,
+            max_tilt=max_tilt,
         )
         for key, val in values.items():
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0.0):

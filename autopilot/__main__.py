@@ -1,0 +1,106 @@
+"""Command line: ``python -m autopilot {bench,analyze}``."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+
+def _write_json(path: str, data) -> None:
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(data, f, indent=2, default=str)
+    print(f"wrote {path}")
+
+
+def cmd_analyze(args) -> int:
+    from .analysis import analyze, format_report
+
+    rep = analyze()
+    print(format_report(rep))
+    if args.json:
+        _write_json(args.json, rep)
+    if args.plots:
+        import os
+
+        from .plots import plot_bode
+
+        os.makedirs(args.plots, exist_ok=True)
+        print(f"wrote {plot_bode(args.plots)}")
+    return 0
+
+
+def cmd_bench(args) -> int:
+    from . import bench
+
+    if args.speed:
+        sp = bench.speed(repeats=args.repeats)
+        print(bench.format_speed(sp))
+        if args.json:
+            _write_json(args.json, {"speed": sp})
+        return 0
+    scenarios = [args.scenario] if args.scenario else None
+    controllers = [args.controller] if args.controller else None
+    for name, table in ((args.scenario, bench.SCENARIOS), (args.controller, bench.CONTROLLERS)):
+        if name is not None and name.lower() not in table:
+            print(f"error: unknown name {name!r}: choose one of {', '.join(table)}", file=sys.stderr)
+            return 2
+
+    def progress(cell):
+        print(
+            f"  {cell.scenario.name:<8} {cell.controller:<4} {cell.metrics['status']:<4} "
+            f"({cell.result.steps * cell.result.dt:.0f} s simulated in {cell.wall_s:.2f} s)",
+            file=sys.stderr,
+        )
+
+    cells = bench.run_all(scenarios, controllers, progress=progress)
+    print(bench.format_table(cells))
+    for s in ("helix", "wind"):
+        red = bench.improvement(cells, s)
+        if red is not None:
+            print(f"LQI vs PD, {s}: mean tracking error reduced by {100 * red:.1f} % (paper: ≈ 90 %)")
+    if args.json:
+        _write_json(args.json, bench.to_json(cells))
+    if args.plots:
+        from .plots import save_figures
+
+        for p in save_figures(cells, args.plots):
+            print(f"wrote {p}")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m autopilot", description="Simulated quadrotor autopilot: PD / LQR / LQI on a Newton–Euler plant."
+    )
+    sub = p.add_subparsers(dest="command")
+    a = sub.add_parser("analyze", help="stability analysis: PD margins, LQR/LQI eigenvalues, Riccati/Lyapunov checks")
+    a.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
+    a.add_argument("--plots", metavar="DIR", help="save the Bode plot of the PD inner loop")
+    a.set_defaults(func=cmd_analyze)
+    b = sub.add_parser("bench", help="the paper's benchmark: 3 scenarios × 3 controllers (or one cell)")
+    b.add_argument("--scenario", metavar="NAME", help="one scenario: helix, wind or letters")
+    b.add_argument("--controller", metavar="NAME", help="one controller: pd, lqr or lqi")
+    b.add_argument("--json", metavar="FILE", help="write results as JSON")
+    b.add_argument("--plots", metavar="DIR", help="write the paper's figures (PNG) to DIR")
+    b.add_argument("--speed", action="store_true", help="measure closed-loop simulation speed instead")
+    b.add_argument("--repeats", type=int, default=5, help="repeats for --speed (best is reported)")
+    b.set_defaults(func=cmd_bench)
+    return p
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 0
+    try:
+        return args.func(args)
+    except ValueError as exc:  # bad input: say what, exit non-zero, no traceback
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,187 @@
+"""The paper's benchmark: 3 scenarios × 3 controllers on the nonlinear plant, and its table."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from sim_bridge.simulation import DEFAULT_DT, SimResult, simulate
+from sim_bridge.vehicle import VehicleParams
+
+from .controllers import CONTROLLERS, make_controller
+from .metrics import run_metrics
+from .scenarios import SCENARIOS, Scenario, make_scenario
+
+# The paper's figures (§IV, Table III); None where the paper gives none.
+PAPER = {
+    ("helix", "pd"): {"mean": 0.465},
+    ("helix", "lqr"): {"mean": 0.360},
+    ("helix", "lqi"): {"mean": 0.056},
+    ("wind", "pd"): {"peak": 2.05},
+    ("wind", "lqr"): {"peak": 1.65},
+    ("wind", "lqi"): {"final": 0.06},
+}
+
+
+@dataclass
+class Cell:
+    scenario: Scenario
+    controller: str
+    result: SimResult
+    metrics: dict
+    wall_s: float
+
+
+def run_cell(
+    scenario: str | Scenario, controller: str, vehicle: VehicleParams | None = None, dt: float = DEFAULT_DT
+) -> Cell:
+    sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
+    vehicle = vehicle or VehicleParams()
+    ctl = make_controller(controller, vehicle)
+    t0 = time.perf_counter()
+    res = simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=sc.duration, dt=dt)
+    wall = time.perf_counter() - t0
+    m = run_metrics(res, sc.trajectory.path(), sc.t_transient, sc.wind_window, sc.trajectory.corners)
+    return Cell(sc, ctl.name, res, m, wall)
+
+
+def run_all(scenarios=None, controllers=None, vehicle=None, dt=DEFAULT_DT, progress=None) -> list[Cell]:
+    scenarios = list(scenarios or SCENARIOS)
+    controllers = list(controllers or CONTROLLERS)
+    cells = []
+    for s in scenarios:
+        for c in controllers:
+            cells.append(run_cell(s, c, vehicle, dt))
+            if progress:
+                progress(cells[-1])
+    return cells
+
+
+def _f(v, w=6, d=3):
+    return f"{v:{w}.{d}f}" if isinstance(v, (int, float)) else f"{'—':>{w}}"
+
+
+def format_table(cells: list[Cell]) -> str:
+    """One table: our numbers, and the paper's beside them."""
+    head = (
+        f"{'scenario':<8} {'ctl':<4} {'path err mean':>13} {'post-10s':>8} {'max':>6} {'time err':>8} "
+        f"{'sat s':>6}  {'scenario-specific':<44} {'paper':<18}"
+    )
+    lines = [head, "-" * len(head)]
+    for c in cells:
+        m = c.metrics
+        paper = PAPER.get((c.scenario.name, c.controller), {})
+        ptxt = "  ".join(f"{k} {v:.3f}" for k, v in paper.items())
+        if not m["ok"]:
+            lines.append(f"{c.scenario.name:<8} {c.controller:<4} DIVERGED after {m['flown_s']:.2f} s: {m['status']}")
+            continue
+        te, ti = m["tracking_error"], m["time_error"]
+        extra = ""
+        if "wind" in m:
+            w = m["wind"]
+            rec = f"{w['recovery_s']:.1f}s" if w["recovery_s"] is not None else "never"
+            extra = f"peak {w['peak_tracking_error']:.3f} last10s {w['last10s_mean_tracking_error']:.3f} <0.1m: {rec}"
+        if "corners" in m:
+            k = m["corners"]
+            extra = f"corner overshoot max {k['max_overshoot']:.3f} mean {k['mean_overshoot']:.3f}"
+        lines.append(
+            f"{c.scenario.name:<8} {c.controller:<4} {_f(te['mean'], 13)} {_f(te['post_transient_mean'], 8)} "
+            f"{_f(te['max'])} {_f(ti['mean'], 8)} {_f(m['rotor_saturation_s'], 6, 2)}  {extra:<44} {ptxt:<18}"
+        )
+    lines.append("")
+    lines.append(
+        "path err: shortest distance to the reference path (the paper's tracking error), m; time err:"
+        " |p(t) - r(t)|, m; post-10s: mean after the transient (2 s for letters); sat s: time with a"
+        " rotor at a limit; wind: peak during 15-45 s, mean over its last 10 s, time after onset from"
+        " which the error stays below 0.1 m."
+    )
+    return "\n".join(lines)
+
+
+def improvement(cells: list[Cell], scenario: str) -> float | None:
+    """Relative reduction of LQI's mean tracking error against PD's in ``scenario``."""
+    by = {c.controller: c.metrics for c in cells if c.scenario.name == scenario}
+    if "pd" in by and "lqi" in by and by["pd"]["ok"] and by["lqi"]["ok"]:
+        return 1.0 - by["lqi"]["tracking_error"]["mean"] / by["pd"]["tracking_error"]["mean"]
+    return None
+
+
+def to_json(cells: list[Cell]) -> dict:
+    return {
+        "dt_s": cells[0].result.dt if cells else DEFAULT_DT,
+        "vehicle": VehicleParams().__dict__,
+        "scenarios": {c.scenario.name: c.scenario.describe() for c in cells},
+        "cells": [
+            {
+                "scenario": c.scenario.name,
+                "controller": c.controller,
+                "metrics": c.metrics,
+                "paper": PAPER.get((c.scenario.name, c.controller)),
+                "wall_s": c.wall_s,
+            }
+            for c in cells
+        ],
+        "lqi_vs_pd_reduction": {s: improvement(cells, s) for s in ("helix", "wind")},
+    }
+
+
+def speed(repeats: int = 5, scenario: str = "helix") -> dict:
+    """Closed-loop speed, single vehicle: simulated seconds per wall second per controller.
+
+    Two paths: the compiled offline loop, and one ``closed_loop_step`` call per step from
+    Python (what the real-time vehicle does). Best of ``repeats``; compile time excluded.
+    """
+    from sim_bridge.clock import closed_loop_step
+
+    sc = make_scenario(scenario)
+    vehicle = VehicleParams()
+    vp = vehicle.to_array()
+    out = {}
+    for name in CONTROLLERS:
+        ctl = make_controller(name, vehicle)
+        simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=1.0)  # compile / warm up
+        best = np.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            res = simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=sc.duration)
+            best = min(best, time.perf_counter() - t0)
+        steps = res.steps
+        # Per-step calls from Python, 2 s of flight.
+        n = int(2.0 / DEFAULT_DT)
+        refs = sc.trajectory.sample(np.arange(n) * DEFAULT_DT)
+        x = res.x[0].copy()
+        f = np.zeros(3)
+        u, om = np.empty(4), np.empty(4)
+        ctl.reset()
+        best_py = np.inf
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            sat = False
+            for k in range(n):
+                _, sat = closed_loop_step(x, refs[k], f, ctl.kind, ctl.gains, ctl.state, sat, vp, DEFAULT_DT, u, om)
+            best_py = min(best_py, time.perf_counter() - t0)
+        out[name] = {
+            "steps": steps,
+            "wall_s": best,
+            "us_per_step": best / steps * 1e6,
+            "realtime_factor": steps * DEFAULT_DT / best,
+            "python_call_us_per_step": best_py / n * 1e6,
+            "python_call_realtime_factor": n * DEFAULT_DT / best_py,
+        }
+    return out
+
+
+def format_speed(sp: dict) -> str:
+    lines = [f"{'controller':<10} {'µs/step':>8} {'× real time':>12} {'per-call µs/step':>17} {'per-call ×':>11}"]
+    for name, s in sp.items():
+        lines.append(
+            f"{name:<10} {s['us_per_step']:8.2f} {s['realtime_factor']:12.0f} "
+            f"{s['python_call_us_per_step']:17.2f} {s['python_call_realtime_factor']:11.0f}"
+        )
+    lines.append(
+        "µs/step: a whole 5 ms step (controller, allocation, RK4 plant) in the compiled loop;"
+        " per-call: the same step called once per step from Python, as the real-time vehicle does."
+    )
+    return "\n".join(lines)
