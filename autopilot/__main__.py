@@ -33,6 +33,13 @@ def cmd_analyze(args) -> int:
 def cmd_bench(args) -> int:
     from . import bench
 
+    if args.helix_sensitivity:
+        rows = bench.helix_sensitivity()
+        print("Scenario 1, mean tracking error (m) against the helix's speed (radius 3 m):")
+        print(bench.format_sensitivity(rows))
+        if args.json:
+            _write_json(args.json, {"helix_sensitivity": rows})
+        return 0
     if args.speed:
         sp = bench.speed(repeats=args.repeats)
         print(bench.format_speed(sp))
@@ -85,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--plots", metavar="DIR", help="write the paper's figures (PNG) to DIR")
     b.add_argument("--speed", action="store_true", help="measure closed-loop simulation speed instead")
     b.add_argument("--repeats", type=int, default=5, help="repeats for --speed (best is reported)")
+    b.add_argument(
+        "--helix-sensitivity", action="store_true", help="scenario 1's errors for four helix speeds instead"
+    )
     b.set_defaults(func=cmd_bench)
     return p
 

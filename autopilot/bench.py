@@ -185,3 +185,31 @@ def format_speed(sp: dict) -> str:
         " per-call: the same step called once per step from Python, as the real-time vehicle does."
     )
     return "\n".join(lines)
+
+
+def helix_sensitivity(periods=(20.0, 15.0, 10.0, 7.5), radius: float = 3.0) -> list[dict]:
+    """Scenario 1's mean tracking error against the helix's speed (how much our choice matters)."""
+    from sim_bridge.wind import NoWind
+
+    from .trajectories import Helix
+
+    rows = []
+    for period in periods:
+        sc = Scenario("helix", f"helix, {period:g} s per turn", Helix(radius=radius, period=period), NoWind())
+        row = {"period_s": period, "speed_m_s": 2 * np.pi * radius / period}
+        for name in CONTROLLERS:
+            c = run_cell(sc, name)
+            row[name] = c.metrics["tracking_error"]["mean"] if c.metrics["ok"] else None
+        rows.append(row)
+    return rows
+
+
+def format_sensitivity(rows: list[dict]) -> str:
+    lines = [f"{'s/turn':>6} {'speed m/s':>9} {'PD':>7} {'LQR':>7} {'LQI':>7} {'LQI vs PD':>9}"]
+    for r in rows:
+        red = 1 - r["lqi"] / r["pd"] if r["pd"] and r["lqi"] is not None else None
+        lines.append(
+            f"{r['period_s']:6.1f} {r['speed_m_s']:9.2f} {_f(r['pd'], 7)} {_f(r['lqr'], 7)} {_f(r['lqi'], 7)} "
+            f"{(f'{100 * red:8.1f}%' if red is not None else '—'):>9}"
+        )
+    return "\n".join(lines)

@@ -25,8 +25,8 @@ from .lqr import DEFAULT_Q, G_ACC_FF, G_MASS, check_tilt, finish, outer_terms, p
 
 DEFAULT_QI = (300.0, 300.0, 600.0, 300.0)
 DEFAULT_R_LQI = (0.1, 0.1, 0.1, 0.1)
-# Integrator clamp. The 2.5 N wind of scenario 2 settles with |x_i| ≈ 0.3 m·s, so the
-# clamp leaves room for about ten times that force before it bites.
+# Integrator clamp. The 2.5 N wind of scenario 2 settles with |x_i| ≈ 0.19 m·s (per axis),
+# so the clamp leaves room for about fifteen times that force before it bites.
 DEFAULT_INT_LIMIT = (3.0, 3.0, 3.0, 1.0)
 
 G_KI = 53  # K_i, 4×4 row-major
