@@ -76,11 +76,52 @@ def cmd_bench(args) -> int:
     return 0
 
 
+def cmd_params(args) -> int:
+    from .params import markdown_table
+
+    print(markdown_table())
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
-        prog="python -m autopilot", description="Simulated quadrotor autopilot: PD / LQR / LQI on a Newton–Euler plant."
+        prog="python -m autopilot",
+        description="Simulated quadrotor autopilot: PD / LQR / LQI on a Newton–Euler plant. Without a command it "
+        "starts one MAVLink 2 vehicle over UDP, sending to 127.0.0.1:14550 (ground stations) and "
+        "127.0.0.1:14540 (APIs) like PX4's simulator. Ctrl-C or SIGTERM stops it and saves its parameters.",
     )
+    v = p.add_argument_group("vehicle options (no command)")
+    v.add_argument(
+        "--out",
+        action="append",
+        metavar="HOST:PORT",
+        help="send to HOST:PORT and answer whoever replies (repeatable; replaces the defaults)",
+    )
+    v.add_argument(
+        "--listen",
+        action="append",
+        metavar="[HOST:]PORT",
+        help="bind PORT (all interfaces unless HOST is given) and answer whoever sends (repeatable)",
+    )
+    v.add_argument("--sysid", type=int, metavar="N", help="MAVLink system id (default 1, or instance + 1)")
+    v.add_argument(
+        "--instance",
+        type=int,
+        default=0,
+        metavar="N",
+        help="PX4-style instance: system id N+1, API port 14540+N (default 0)",
+    )
+    v.add_argument("--speedup", type=float, metavar="X", help="simulation speed-up, sets SIM_SPEEDUP (0.1..1000)")
+    v.add_argument("--home", metavar="LAT,LON,ALT", help="home position: degrees, degrees, m AMSL")
+    v.add_argument(
+        "--params", metavar="FILE", help="parameter file, JSON (default ~/.local/state/quadsim/params-sys<N>.json)"
+    )
+    v.add_argument("--duration", type=float, metavar="S", help="stop after S s of simulation time")
+    v.add_argument("--stats", metavar="FILE", help="write loop timing statistics (JSON) at exit")
+    v.add_argument("--log-level", default="info", help="logging level (default: info)")
     sub = p.add_subparsers(dest="command")
+    pr = sub.add_parser("params", help="print the parameter table (Markdown)")
+    pr.set_defaults(func=cmd_params)
     a = sub.add_parser("analyze", help="stability analysis: PD margins, LQR/LQI eigenvalues, Riccati/Lyapunov checks")
     a.add_argument("--json", metavar="FILE", help="also write the numbers as JSON")
     a.add_argument("--plots", metavar="DIR", help="save the Bode plot of the PD inner loop")
@@ -92,9 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--plots", metavar="DIR", help="write the paper's figures (PNG) to DIR")
     b.add_argument("--speed", action="store_true", help="measure closed-loop simulation speed instead")
     b.add_argument("--repeats", type=int, default=5, help="repeats for --speed (best is reported)")
-    b.add_argument(
-        "--helix-sensitivity", action="store_true", help="scenario 1's errors for four helix speeds instead"
-    )
+    b.add_argument("--helix-sensitivity", action="store_true", help="scenario 1's errors for four helix speeds instead")
     b.set_defaults(func=cmd_bench)
     return p
 
@@ -103,8 +142,9 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
-        parser.print_help()
-        return 0
+        from .runtime import run_vehicle
+
+        args.func = run_vehicle
     try:
         return args.func(args)
     except ValueError as exc:  # bad input: say what, exit non-zero, no traceback

@@ -3,7 +3,8 @@
 numba's own cache only notices a change in the file of the function it compiled, not in
 the functions and module constants it calls from other files, so an edited layout in one
 module could run with stale machine code from another. The cache therefore lives in a
-folder named after a hash of all flight-stack sources: any edit starts a fresh cache.
+folder named after a hash of every source the kernels are made of (``KERNEL_SOURCES``; a
+test checks that each module using ``@jit`` is listed): any edit there starts a fresh cache.
 Set ``QUADSIM_JIT_CACHE`` to choose the parent folder (default: the user cache dir).
 """
 
@@ -19,12 +20,19 @@ from numba import njit
 _ROOT = Path(__file__).resolve().parent.parent
 
 
+# Globs (relative to the checkout) of the modules that hold kernels or the constants they read.
+KERNEL_SOURCES = ("sim_bridge/*.py", "autopilot/controllers/*.py", "autopilot/mixer.py", "autopilot/mathutil.py")
+
+
+def kernel_files() -> list[Path]:
+    return sorted({p for pattern in KERNEL_SOURCES for p in _ROOT.glob(pattern)})
+
+
 def _source_hash() -> str:
     h = hashlib.sha256(numba.__version__.encode())
-    for pkg in ("autopilot", "sim_bridge"):
-        for path in sorted((_ROOT / pkg).rglob("*.py")):
-            h.update(str(path.relative_to(_ROOT)).encode())
-            h.update(path.read_bytes())
+    for path in kernel_files():
+        h.update(str(path.relative_to(_ROOT)).encode())
+        h.update(path.read_bytes())
     return h.hexdigest()[:16]
 
 

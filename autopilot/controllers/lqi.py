@@ -102,6 +102,33 @@ class LQIController(Controller):
     def reset(self) -> None:
         self.state[:] = 0.0
 
+    def match_output(self, x: np.ndarray, ref: np.ndarray, u_target: np.ndarray) -> None:
+        """Set the integrators so that the next output equals ``u_target`` (bumpless transfer).
+
+        u = u₀ − K_i ξ_h with u₀ the output at ξ = 0 and ξ_h the integrators in the heading
+        frame, so ξ_h = K_i⁻¹ (u₀ − u_target) (least squares), rotated back to the inertial
+        frame and clamped.
+        """
+        from . import control
+
+        probe = np.zeros(4)
+        u0 = np.empty(4)
+        control(
+            self.kind,
+            np.ascontiguousarray(x, float),
+            np.ascontiguousarray(ref, float),
+            self.gains,
+            probe,
+            True,
+            0.0,
+            u0,
+        )
+        xi_h = np.linalg.lstsq(self.k_i, u0 - np.asarray(u_target, float), rcond=None)[0]
+        c, s = math.cos(x[8]), math.sin(x[8])
+        xi = np.array([c * xi_h[0] - s * xi_h[1], s * xi_h[0] + c * xi_h[1], xi_h[2], xi_h[3]])
+        lim = self.gains[G_ILIM : G_ILIM + 4]
+        self.state[:] = np.clip(xi, -lim, lim)
+
     def info(self) -> dict:
         return {
             "controller": self.name,

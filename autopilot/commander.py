@@ -1,0 +1,389 @@
+"""Mode logic: arming and pre-arm checks, flight modes, landed detection, auto-disarm,
+offboard entry and loss, and what each mode flies. Flight-core frame, simulation time.
+
+The MAVLink layer calls the public methods (each returns ``(ok, reason)``) and reads the
+state; the commander tells it what happened through ``notify(severity, text)`` and the
+mission callbacks. It knows nothing of messages.
+"""
+
+from __future__ import annotations
+
+import math
+from enum import Enum
+
+from .battery import Battery
+from .flight import FlightCore
+from .motion import Hold, LineMove, Motion
+from .navigator import MissionRunner, NavItem
+from .params import ParamStore
+from .setpoints import Setpoint, SetpointFollower
+
+# Severities (the MAVLink layer maps these to MAV_SEVERITY).
+INFO, NOTICE, WARNING, CRITICAL = "info", "notice", "warning", "critical"
+
+LANDED_Z = 0.05  # m: below this, with little speed and no climb asked for, the vehicle is on the ground
+LANDED_SPEED = 0.25  # m/s
+LANDED_TIME = 0.3  # s the condition must hold
+
+
+class Mode(Enum):
+    POSCTL = "position"
+    LOITER = "hold"
+    OFFBOARD = "offboard"
+    TAKEOFF = "takeoff"
+    MISSION = "mission"
+    RTL = "return"
+    LAND = "land"
+
+
+ARMABLE_MODES = {Mode.POSCTL, Mode.LOITER, Mode.OFFBOARD, Mode.TAKEOFF, Mode.MISSION}
+
+
+class Commander:
+    def __init__(self, core: FlightCore, params: ParamStore, battery: Battery, notify=None) -> None:
+        self.core = core
+        self.params = params
+        self.battery = battery
+        self.notify = notify or (lambda severity, text: None)
+        self.on_item_reached = lambda seq: None
+        self.on_mission_current = lambda seq: None
+        self.armed = False
+        self.mode = Mode.POSCTL
+        self.landed = True
+        self._landed_since = 0.0
+        self._landed_time = 0.0
+        self._took_off = False
+        self._armed_at = 0.0
+        self.motion: Motion = Hold((0.0, 0.0, 0.0), 0.0)
+        self.cruise = float(params["MPC_XY_CRUISE"])
+        self.mission: list[NavItem] = []
+        self.mission_start_index = 0
+        self.runner: MissionRunner | None = None
+        self.mission_finished = False
+        self.setpoint: Setpoint | None = None
+        self.follower: SetpointFollower | None = None
+        self.rtl_phase = ""
+        self.takeoff_target = 0.0
+        self.home = (0.0, 0.0, 0.0)  # home point, flight-core frame (set by the vehicle)
+
+    # ---- state for telemetry -------------------------------------------------------
+    @property
+    def t(self) -> float:
+        return self.core.t
+
+    def position(self):
+        x = self.core.x
+        return float(x[0]), float(x[1]), float(x[2])
+
+    @property
+    def landed_state(self) -> str:
+        """on_ground, takeoff, in_air or landing (EXTENDED_SYS_STATE semantics)."""
+        if self.landed:
+            return "on_ground"
+        if self.mode is Mode.TAKEOFF or (self.runner and self.runner.phase in ("takeoff", "auto_takeoff")):
+            return "takeoff"
+        if self.mode is Mode.LAND or (self.mode is Mode.RTL and self.rtl_phase == "land"):
+            return "landing"
+        if self.runner and self.runner.phase == "land":
+            return "landing"
+        return "in_air"
+
+    def prearm_failures(self) -> list[str]:
+        fails = []
+        if self.core.fault and not self.landed:
+            fails.append(f"flight core fault: {self.core.fault}")
+        if not self.landed:
+            fails.append("vehicle is not on the ground")
+        if self.battery.remaining < float(self.params["BAT_LOW_THR"]):
+            fails.append(f"battery low ({100 * self.battery.remaining:.0f} %)")
+        if self.mode not in ARMABLE_MODES:
+            fails.append(f"cannot arm in {self.mode.value} mode")
+        if self.mode is Mode.OFFBOARD and not self.offboard_signal():
+            fails.append("offboard mode without a setpoint stream")
+        return fails
+
+    # ---- commands -----------------------------------------------------------------
+    def arm(self, force: bool = False):
+        if self.armed:
+            return True, "already armed"
+        if not force:
+            fails = self.prearm_failures()
+            if fails:
+                for f in fails:
+                    self.notify(CRITICAL, f"PreArm: {f}")
+                return False, fails[0]
+        self.armed = True
+        self._armed_at = self.t
+        self._took_off = False
+        self.core.fault = ""
+        self._enter(self.mode)
+        self.notify(INFO, "Armed")
+        return True, "armed"
+
+    def disarm(self, force: bool = False, reason: str = ""):
+        if not self.armed:
+            return True, "already disarmed"
+        if not self.landed and not force:
+            self.notify(WARNING, "Disarming denied: in air")
+            return False, "in air"
+        self.armed = False
+        self.core.cut()
+        self.notify(INFO, f"Disarmed{(' (' + reason + ')') if reason else ''}")
+        return True, "disarmed"
+
+    def set_mode(self, mode: Mode):
+        if mode is Mode.OFFBOARD and not self.offboard_signal():
+            self.notify(WARNING, "Offboard: switching denied, no setpoint stream")
+            return False, "no offboard setpoints"
+        if mode is Mode.MISSION and not self.mission:
+            self.notify(WARNING, "Mission: no mission uploaded")
+            return False, "no mission"
+        self._enter(mode)
+        return True, mode.value
+
+    def takeoff(self, alt: float | None = None):
+        alt = float(self.params["MIS_TAKEOFF_ALT"]) if alt is None or not math.isfinite(alt) else float(alt)
+        if not (0.3 <= alt <= 500.0):
+            return False, f"takeoff altitude {alt:g} m out of range"
+        target = self.home[2] + alt
+        if not self.landed and self.armed and self.position()[2] > target:
+            return False, "already above the takeoff altitude"
+        self.takeoff_target = target
+        self._enter(Mode.TAKEOFF, keep_takeoff=True)
+        return True, "takeoff"
+
+    def land(self):
+        return self.set_mode(Mode.LAND)
+
+    def rtl(self):
+        return self.set_mode(Mode.RTL)
+
+    def reposition(self, target, yaw: float | None = None, speed: float | None = None):
+        """Go to ``target`` (x, y, z; None keeps a coordinate) and hold there (QGC's go-to)."""
+        if not self.armed or self.landed:
+            return False, "not flying"
+        pos = self.position()
+        tgt = tuple(pos[i] if target[i] is None else float(target[i]) for i in range(3))
+        if speed is not None and speed > 0:
+            self.cruise = speed
+        self.mode = Mode.LOITER
+        self.runner = None
+        self.motion = LineMove(self._ref_pos(), tgt, self.cruise, self._acc(), self.t, self._ref_yaw(), yaw)
+        self.notify(INFO, f"Going to ({tgt[0]:.1f}, {tgt[1]:.1f}, {tgt[2]:.1f}) m")
+        return True, "reposition"
+
+    def change_speed(self, speed: float):
+        if not (0.1 <= speed <= 20.0):
+            return False, f"speed {speed:g} m/s out of range"
+        self.cruise = float(speed)
+        return True, "speed changed"
+
+    def load_mission(self, items: list[NavItem]) -> None:
+        self.mission = list(items)
+        self.mission_start_index = 0
+        self.mission_finished = False
+        if self.mode is Mode.MISSION:
+            self.runner = MissionRunner(self.mission, self, 0)
+
+    def set_mission_current(self, index: int):
+        if not (0 <= index < max(1, len(self.mission))):
+            return False, f"item {index} does not exist"
+        self.mission_start_index = index
+        self.mission_finished = False
+        if self.mode is Mode.MISSION:
+            self.runner = MissionRunner(self.mission, self, index)
+        self.on_mission_current(self.mission[index].seq if self.mission else 0)
+        return True, "current set"
+
+    def mission_start(self, first: int = 0):
+        if not self.mission:
+            return False, "no mission"
+        ok, why = self.set_mission_current(first)
+        if not ok:
+            return ok, why
+        return self.set_mode(Mode.MISSION)
+
+    def offboard_setpoint(self, sp: Setpoint) -> None:
+        self.setpoint = sp
+        if self.mode is Mode.OFFBOARD and self.follower is not None:
+            self.follower.update(sp)
+
+    def offboard_signal(self) -> bool:
+        sp = self.setpoint
+        return sp is not None and self.t - sp.t <= float(self.params["COM_OF_LOSS_T"])
+
+    # ---- mission context (used by MissionRunner) ---------------------------------------
+    def goto(self, target, yaw, t):
+        return LineMove(self._ref_pos(), target, self.cruise, self._acc(), t, self._ref_yaw(), yaw)
+
+    def start_takeoff(self, alt, t):
+        x, y, z = self._ref_pos()
+        return LineMove(
+            (x, y, max(z, 0.0)), (x, y, alt), float(self.params["MPC_Z_VEL_UP"]), self._acc(), t, self._ref_yaw()
+        )
+
+    def start_land(self, t):
+        x, y, z = self._ref_pos()
+        # Aim below the ground: the descent ends on contact, and the landed detector takes over.
+        return LineMove((x, y, z), (x, y, -1.0), float(self.params["MPC_LAND_SPEED"]), self._acc(), t, self._ref_yaw())
+
+    def start_rtl(self, t):
+        self.rtl_phase = ""
+        return self._rtl_motion(t)
+
+    def hold_here(self, t):
+        return Hold(self._ref_pos(), self._ref_yaw(), t)
+
+    def takeoff_alt(self):
+        return self.home[2] + float(self.params["MIS_TAKEOFF_ALT"])
+
+    def acceptance_radius(self):
+        return float(self.params["NAV_ACC_RAD"])
+
+    def set_cruise(self, v):
+        self.cruise = float(v)
+
+    def landed_and_settled(self):
+        return self.landed
+
+    def reached(self, seq):
+        self.on_item_reached(seq)
+
+    def current(self, seq):
+        self.on_mission_current(seq)
+
+    # ---- internals ----------------------------------------------------------------
+    def _acc(self) -> float:
+        return float(self.params["MPC_ACC_HOR"])
+
+    def _ref_pos(self):
+        r = self.core.ref
+        if self.landed:
+            return self.position()
+        return float(r[0]), float(r[1]), float(r[2])
+
+    def _ref_yaw(self) -> float:
+        return float(self.core.x[8]) if self.landed else float(self.core.ref[9])
+
+    def _enter(self, mode: Mode, keep_takeoff: bool = False) -> None:
+        prev = self.mode
+        self.mode = mode
+        t = self.t
+        self.runner = None
+        self.follower = None
+        self.rtl_phase = ""
+        if mode in (Mode.POSCTL, Mode.LOITER):
+            x = self.core.x
+            pos = list(self._ref_pos()) if self.landed else [float(x[0]), float(x[1]), float(x[2])]
+            if not self.landed:  # stop where braking at the automatic acceleration ends
+                a = self._acc()
+                for i in range(3):
+                    pos[i] += x[3 + i] * abs(x[3 + i]) / (2 * a)
+            self.motion = Hold(pos, self._ref_yaw(), t)
+        elif mode is Mode.TAKEOFF:
+            if not keep_takeoff:
+                self.takeoff_target = self.home[2] + float(self.params["MIS_TAKEOFF_ALT"])
+            self.motion = self.start_takeoff(self.takeoff_target, t)
+        elif mode is Mode.LAND:
+            self.motion = self.start_land(t)
+        elif mode is Mode.RTL:
+            self.motion = self.start_rtl(t)
+        elif mode is Mode.MISSION:
+            self.runner = MissionRunner(self.mission, self, self.mission_start_index)
+            self.motion = self.runner.update(t)
+        elif mode is Mode.OFFBOARD:
+            ref = list(self.core.ref)
+            if self.landed:
+                ref[0:3] = self.position()
+                ref[3:9] = [0.0] * 6
+                ref[9], ref[10] = float(self.core.x[8]), 0.0
+            self.follower = SetpointFollower(ref, horizon=float(self.params["COM_OF_LOSS_T"]))
+            if self.setpoint is not None:
+                self.follower.update(self.setpoint)
+            self.motion = self.follower
+        if prev is not mode:
+            self.notify(INFO, f"Mode: {mode.value}")
+
+    def _rtl_motion(self, t):
+        x, y, z = self._ref_pos()
+        hx, hy, hz = self.home
+        ret = hz + float(self.params["RTL_RETURN_ALT"])
+        if self.landed:
+            self.rtl_phase = "land"
+            return Hold((x, y, z), self._ref_yaw(), t)
+        if self.rtl_phase == "" and z < ret - 0.2:
+            self.rtl_phase = "climb"
+            return LineMove((x, y, z), (x, y, ret), float(self.params["MPC_Z_VEL_UP"]), self._acc(), t, self._ref_yaw())
+        if self.rtl_phase in ("", "climb") and math.hypot(x - hx, y - hy) > 0.5:
+            self.rtl_phase = "return"
+            return LineMove((x, y, z), (hx, hy, z), self.cruise, self._acc(), t, self._ref_yaw())
+        self.rtl_phase = "land"
+        return self.start_land(t)
+
+    def _update_landed(self) -> None:
+        x = self.core.x
+        speed = math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
+        wants_down = self.core.ref[2] <= LANDED_Z or not self.core.motors_on
+        on_ground = x[2] < LANDED_Z and speed < LANDED_SPEED and wants_down
+        if self.landed:
+            if x[2] > 2 * LANDED_Z:
+                self.landed = False
+                self._took_off = True
+        elif on_ground:
+            if self._landed_since == 0.0:
+                self._landed_since = self.t
+            if self.t - self._landed_since >= LANDED_TIME:
+                self.landed = True
+                self._landed_since = 0.0
+                self._landed_time = self.t
+                self.notify(INFO, "Landing detected")
+        else:
+            self._landed_since = 0.0
+
+    def update(self) -> None:
+        """Once per step, before the core steps: mode logic, then the reference."""
+        t = self.t
+        self._update_landed()
+        if self.mode is Mode.OFFBOARD and not self.offboard_signal():
+            self.notify(WARNING, "Offboard setpoints lost: holding")
+            self._enter(Mode.LOITER)
+        if self.mode is Mode.TAKEOFF and self.motion.done(t) and abs(self.position()[2] - self.takeoff_target) < 0.2:
+            self.notify(INFO, "Takeoff complete")
+            self._enter(Mode.LOITER)
+        if self.mode is Mode.RTL and self.rtl_phase in ("climb", "return") and self.motion.done(t):
+            self.motion = self._rtl_motion(t)
+        if self.mode is Mode.MISSION and self.runner is not None:
+            self.motion = self.runner.update(t)
+            if self.runner.finished and not self.mission_finished:
+                self.mission_finished = True
+                self.notify(INFO, "Mission finished")
+        self.motion.fill(t, self.core.ref)
+        if self.armed:
+            self._auto_disarm()
+        # Motors: on while armed and flying or asked to climb; idle on the ground otherwise.
+        if self.armed and (not self.landed or self.core.ref[2] > LANDED_Z):
+            self.core.engage()
+        elif self.core.motors_on:
+            self.core.cut()
+        dt = self.core.dt
+        thrust_ratio = (
+            self.core.u[0] / (self.core.vehicle.mass * self.core.vehicle.gravity) if self.core.motors_on else 0.0
+        )
+        self.battery.update(dt, thrust_ratio, float(self.params["SIM_BAT_DRAIN"]))
+
+    def _auto_disarm(self) -> None:
+        if not self.landed:
+            return
+        if self._took_off:
+            if self.t - self._landed_time >= float(self.params["COM_DISARM_LAND"]):
+                self.disarm(reason="landed")
+        else:
+            limit = float(self.params["COM_DISARM_PRFLT"])
+            if limit > 0 and self.t - self._armed_at >= limit and self.core.ref[2] <= LANDED_Z:
+                self.disarm(reason="no takeoff")
+
+    def after_step(self, ok: bool) -> None:
+        """After the core stepped: react to a diverged step."""
+        if not ok and self.armed:
+            self.notify(CRITICAL, f"Emergency: {self.core.fault}: motors cut")
+            self.armed = False

@@ -1,0 +1,155 @@
+"""The flight core of the real-time vehicle: plant state, the three controllers built
+from the parameter table, the active one, and one 5 ms step.
+
+Frame: the paper's (x east, y north, z up). No MAVLink here.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from sim_bridge.clock import REASONS, RUN_OK, closed_loop_step
+from sim_bridge.plant import PLANT_OK, plant_step
+from sim_bridge.vehicle import VehicleParams
+
+from .controllers import KIND_LQI, LQIController, LQRController, PDController
+from .params import ParamStore
+
+CONTROLLER_NAMES = {0: "pd", 1: "lqr", 2: "lqi"}
+
+
+def build_controllers(vehicle: VehicleParams, p: ParamStore) -> dict:
+    """The three controllers designed from the current parameters (raises ValueError)."""
+    tilt = float(p["CTL_MAX_TILT"])
+    ff = bool(p["CTL_ACC_FF"])
+    q = [p[f"LQR_Q_{n}"] for n in ("X", "Y", "Z", "VX", "VY", "VZ", "ROLL", "PITCH", "YAW", "P", "Q", "R")]
+    return {
+        0: PDController(
+            vehicle,
+            kp_att=p["PD_ATT_P"],
+            kd_att=p["PD_ATT_D"],
+            kp_yaw=p["PD_YAW_P"],
+            kd_yaw=p["PD_YAW_D"],
+            kp_z=p["PD_Z_P"],
+            kd_z=p["PD_Z_D"],
+            kp_xy=p["PD_XY_P"],
+            kd_xy=p["PD_XY_D"],
+            n_filter=p["PD_D_FILT_N"],
+            max_tilt=tilt,
+            accel_ff=ff,
+        ),
+        1: LQRController(vehicle, q=q, r=[p[f"LQR_R_U{i}"] for i in range(1, 5)], max_tilt=tilt, accel_ff=ff),
+        2: LQIController(
+            vehicle,
+            q=q,
+            qi=[p["LQI_QI_X"], p["LQI_QI_Y"], p["LQI_QI_Z"], p["LQI_QI_YAW"]],
+            r=[p[f"LQI_R_U{i}"] for i in range(1, 5)],
+            int_limit=[p["LQI_INT_LIM_XY"], p["LQI_INT_LIM_XY"], p["LQI_INT_LIM_Z"], p["LQI_INT_LIM_YAW"]],
+            max_tilt=tilt,
+            accel_ff=ff,
+        ),
+    }
+
+
+class FlightCore:
+    """State and one step. ``ref`` and ``force`` are set by the flight logic before ``step``."""
+
+    def __init__(self, vehicle: VehicleParams, params: ParamStore, dt: float = 0.005) -> None:
+        self.vehicle = vehicle
+        self.vp = vehicle.to_array()
+        self.params = params
+        self.dt = dt
+        self.t = 0.0
+        self.x = np.zeros(12)
+        self.ref = np.zeros(11)
+        self.force = np.zeros(3)
+        self.u = np.zeros(4)
+        self.omega_sq = np.zeros(4)
+        self.saturated = False
+        self.motors_on = False
+        self.fault = ""  # why the last step was refused, if it was
+        self.controllers = build_controllers(vehicle, params)
+        self.kind = int(params["CTL_TYPE"])
+        self._zero = np.zeros(4)
+
+    @property
+    def controller(self):
+        return self.controllers[self.kind]
+
+    @property
+    def controller_name(self) -> str:
+        return CONTROLLER_NAMES[self.kind]
+
+    def warm_up(self) -> None:
+        """Compile (or load from the cache) every kernel now, not in the first flying step."""
+        for ctl in self.controllers.values():
+            x = np.zeros(12)
+            x[2] = 1.0
+            u, om = np.zeros(4), np.zeros(4)
+            st = ctl.state.copy()
+            closed_loop_step(x, np.zeros(11), np.zeros(3), ctl.kind, ctl.gains, st, False, self.vp, self.dt, u, om)
+        plant_step(np.zeros(12), self._zero, np.zeros(3), self.vp, self.dt)
+
+    def redesign(self) -> None:
+        """Re-build all controllers from the parameters; the active one takes over bumplessly.
+
+        Raises ValueError (and keeps the old designs) if a design fails.
+        """
+        new = build_controllers(self.vehicle, self.params)
+        self._hand_over(self.controllers[self.kind], new[self.kind])
+        self.controllers = new
+
+    def select(self, kind: int) -> None:
+        """Switch the active controller (bumpless)."""
+        kind = int(kind)
+        if kind not in self.controllers:
+            raise ValueError(f"CTL_TYPE={kind}: must be 0 (PD), 1 (LQR) or 2 (LQI)")
+        if kind != self.kind:
+            self._hand_over(self.controllers[self.kind], self.controllers[kind])
+            self.kind = kind
+
+    def _hand_over(self, old, new) -> None:
+        new.reset()  # PD: filters start from the current error (no derivative kick)
+        if self.motors_on and new.kind == KIND_LQI and isinstance(new, LQIController):
+            new.match_output(self.x, self.ref, self.u)  # LQI continues from the last command
+
+    def engage(self) -> None:
+        """Motors on from rest: the controller starts with a clean memory."""
+        if not self.motors_on:
+            self.controller.reset()
+            self.saturated = False
+            self.motors_on = True
+
+    def cut(self) -> None:
+        self.motors_on = False
+        self.u[:] = 0.0
+        self.omega_sq[:] = 0.0
+
+    def step(self) -> bool:
+        """One step of ``dt``. Returns False (and cuts the motors) if the step diverged."""
+        if self.motors_on:
+            ctl = self.controllers[self.kind]
+            status, sat = closed_loop_step(
+                self.x,
+                self.ref,
+                self.force,
+                ctl.kind,
+                ctl.gains,
+                ctl.state,
+                self.saturated,
+                self.vp,
+                self.dt,
+                self.u,
+                self.omega_sq,
+            )
+            self.saturated = sat
+            ok = status == RUN_OK
+            if not ok:
+                self.fault = REASONS[status]
+                self.cut()
+        else:
+            ok = plant_step(self.x, self._zero, self.force, self.vp, self.dt) == PLANT_OK
+            if not ok:
+                self.fault = "plant state became non-finite"
+        self.t += self.dt
+        return ok

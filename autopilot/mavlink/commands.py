@@ -1,0 +1,244 @@
+"""COMMAND_LONG / COMMAND_INT: every command gets a COMMAND_ACK, sent to whoever sent it.
+
+Handlers return a MAV_RESULT. Lat/lon arrive as degrees in COMMAND_LONG (param5/6) and as
+degE7 integers in COMMAND_INT (x/y); both are turned into the flight-core frame by
+:mod:`.frames`.
+"""
+
+from __future__ import annotations
+
+import math
+
+from ..commander import Mode
+from . import frames
+from .dialect import mavlink as M
+from .modes import STANDARD_TO_MODE, from_main_sub
+
+ACCEPTED, DENIED, UNSUPPORTED, FAILED = (
+    M.MAV_RESULT_ACCEPTED,
+    M.MAV_RESULT_DENIED,
+    M.MAV_RESULT_UNSUPPORTED,
+    M.MAV_RESULT_FAILED,
+)
+FORCE_MAGIC = 21196
+
+
+class Cmd:
+    """A command, whichever message carried it."""
+
+    def __init__(self, msg) -> None:
+        self.command = int(msg.command)
+        self.is_int = msg.get_type() == "COMMAND_INT"
+        self.p = [float(msg.param1), float(msg.param2), float(msg.param3), float(msg.param4)]
+        if self.is_int:
+            self.frame = int(msg.frame)
+            self.lat = msg.x / 1e7
+            self.lon = msg.y / 1e7
+            self.latlon_given = not (msg.x == 0 and msg.y == 0) and msg.x != 0x7FFFFFFF
+            self.alt = float(msg.z)
+            self.p += [float("nan"), float("nan"), self.alt]
+        else:
+            self.frame = M.MAV_FRAME_GLOBAL
+            p5, p6, p7 = float(msg.param5), float(msg.param6), float(msg.param7)
+            self.p += [p5, p6, p7]
+            self.lat, self.lon, self.alt = p5, p6, p7
+            self.latlon_given = math.isfinite(p5) and math.isfinite(p6) and not (p5 == 0 and p6 == 0)
+
+
+class CommandService:
+    def __init__(self, server, vehicle) -> None:
+        self.server = server
+        self.vehicle = vehicle
+        c = M
+        self.handlers = {
+            c.MAV_CMD_COMPONENT_ARM_DISARM: self.arm_disarm,
+            c.MAV_CMD_NAV_TAKEOFF: self.takeoff,
+            c.MAV_CMD_NAV_LAND: self.land,
+            c.MAV_CMD_NAV_RETURN_TO_LAUNCH: self.rtl,
+            c.MAV_CMD_NAV_LOITER_UNLIM: self.loiter,
+            c.MAV_CMD_DO_SET_MODE: self.set_mode,
+            c.MAV_CMD_DO_SET_STANDARD_MODE: self.set_standard_mode,
+            c.MAV_CMD_DO_REPOSITION: self.reposition,
+            c.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
+            c.MAV_CMD_MISSION_START: self.mission_start,
+            c.MAV_CMD_DO_SET_MISSION_CURRENT: self.set_mission_current,
+            c.MAV_CMD_REQUEST_MESSAGE: self.request_message,
+            c.MAV_CMD_SET_MESSAGE_INTERVAL: self.set_message_interval,
+            c.MAV_CMD_GET_MESSAGE_INTERVAL: self.get_message_interval,
+            c.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self.autopilot_capabilities,
+            c.MAV_CMD_REQUEST_PROTOCOL_VERSION: self.protocol_version,
+            c.MAV_CMD_DO_SET_HOME: self.set_home,
+            c.MAV_CMD_DO_FLIGHTTERMINATION: self.flight_termination,
+            c.MAV_CMD_PREFLIGHT_STORAGE: self.preflight_storage,
+        }
+
+    def handle(self, link, peer, msg) -> None:
+        cmd = Cmd(msg)
+        handler = self.handlers.get(cmd.command)
+        self._after = None
+        if handler is None:
+            result = UNSUPPORTED
+        else:
+            try:
+                result = handler(cmd, link, peer)
+            except (ValueError, OverflowError) as exc:
+                self.server.statustext("warning", f"Command {cmd.command} refused: {exc}")
+                result = DENIED
+        ack = M.MAVLink_command_ack_message(cmd.command, result, 0, 0, peer.sysid, peer.compid)
+        link.send_to(ack, peer.addr)
+        if self._after:  # messages that follow the ACK (REQUEST_MESSAGE and the like)
+            for m in self._after:
+                link.send_to(m, peer.addr)
+
+    def _then(self, *messages) -> None:
+        self._after = list(messages)
+
+    def _result(self, ok_reason) -> int:
+        ok, reason = ok_reason
+        if not ok:
+            self.server.statustext("warning", f"Denied: {reason}")
+        return ACCEPTED if ok else DENIED
+
+    # ---- flight ----------------------------------------------------------------------
+    def arm_disarm(self, cmd, link, peer):
+        force = abs(cmd.p[1] - FORCE_MAGIC) < 0.5
+        c = self.vehicle.commander
+        if cmd.p[0] == 1.0:
+            ok, reason = c.arm(force=force)
+            return ACCEPTED if ok else DENIED  # the reasons went out as "PreArm: ..." already
+        if cmd.p[0] == 0.0:
+            ok, reason = c.disarm(force=force)
+            return ACCEPTED if ok else DENIED
+        raise ValueError(f"param1={cmd.p[0]:g}: must be 1 (arm) or 0 (disarm)")
+
+    def takeoff(self, cmd, link, peer):
+        alt = cmd.p[6]
+        rel = None
+        if math.isfinite(alt):
+            relative = cmd.is_int and cmd.frame in (
+                M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            )
+            rel = alt if relative else alt - self.vehicle.home.alt
+        return self._result(self.vehicle.commander.takeoff(rel))
+
+    def land(self, cmd, link, peer):
+        return self._result(self.vehicle.commander.land())
+
+    def rtl(self, cmd, link, peer):
+        return self._result(self.vehicle.commander.rtl())
+
+    def loiter(self, cmd, link, peer):
+        return self._result(self.vehicle.commander.set_mode(Mode.LOITER))
+
+    def set_mode(self, cmd, link, peer):
+        base = int(cmd.p[0]) if math.isfinite(cmd.p[0]) else 0
+        if not base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            raise ValueError("only custom (PX4) modes are supported: set MAV_MODE_FLAG_CUSTOM_MODE_ENABLED")
+        if not (math.isfinite(cmd.p[1]) and math.isfinite(cmd.p[2])):
+            raise ValueError("main and sub mode must be numbers")
+        mode = from_main_sub(int(cmd.p[1]), int(cmd.p[2]))
+        if mode is None:
+            raise ValueError(f"mode main={cmd.p[1]:g} sub={cmd.p[2]:g} is not available")
+        return self._result(self.vehicle.commander.set_mode(mode))
+
+    def set_standard_mode(self, cmd, link, peer):
+        mode = STANDARD_TO_MODE.get(int(cmd.p[0]) if math.isfinite(cmd.p[0]) else -1)
+        if mode is None:
+            raise ValueError(f"standard mode {cmd.p[0]:g} is not available")
+        return self._result(self.vehicle.commander.set_mode(mode))
+
+    def reposition(self, cmd, link, peer):
+        v = self.vehicle
+        frame = cmd.frame if cmd.is_int else M.MAV_FRAME_GLOBAL
+        if cmd.latlon_given and not (-90 <= cmd.lat <= 90 and -180 <= cmd.lon <= 180):
+            raise ValueError(f"position {cmd.lat:g}, {cmd.lon:g} is not a latitude/longitude")
+        x, y, z = frames.global_to_local(
+            cmd.lat if cmd.latlon_given else float("nan"),
+            cmd.lon if cmd.latlon_given else float("nan"),
+            cmd.alt,
+            frame,
+            v.home,
+        )
+        yaw = frames.yaw_ned_to_enu(math.radians(cmd.p[3])) if math.isfinite(cmd.p[3]) else None
+        speed = cmd.p[0] if math.isfinite(cmd.p[0]) and cmd.p[0] > 0 else None
+        return self._result(v.commander.reposition((x, y, z), yaw, speed))
+
+    def change_speed(self, cmd, link, peer):
+        speed = cmd.p[1]
+        if not math.isfinite(speed) or speed == -1.0:
+            return ACCEPTED  # "no change"
+        return self._result(self.vehicle.commander.change_speed(speed))
+
+    def mission_start(self, cmd, link, peer):
+        first = int(cmd.p[0]) if math.isfinite(cmd.p[0]) and cmd.p[0] >= 0 else 0
+        return self._result(self.vehicle.commander.mission_start(first))
+
+    def set_mission_current(self, cmd, link, peer):
+        if not math.isfinite(cmd.p[0]) or cmd.p[0] < 0:
+            raise ValueError(f"param1={cmd.p[0]}: mission sequence number")
+        return self._result(self.vehicle.commander.set_mission_current(int(cmd.p[0])))
+
+    def set_home(self, cmd, link, peer):
+        v = self.vehicle
+        if cmd.p[0] == 1.0:
+            x = v.core.x
+            lat, lon = v.home.to_global(x[0], x[1])
+            v.set_home(lat, lon, v.home.local_z_to_amsl(x[2]))
+            return ACCEPTED
+        if not (cmd.latlon_given and math.isfinite(cmd.alt)):
+            raise ValueError("DO_SET_HOME needs latitude, longitude and altitude (or param1 = 1)")
+        v.set_home(cmd.lat, cmd.lon, cmd.alt)
+        return ACCEPTED
+
+    def flight_termination(self, cmd, link, peer):
+        if cmd.p[0] >= 0.5:
+            v = self.vehicle
+            v.commander.disarm(force=True, reason="flight termination")
+            return ACCEPTED
+        return ACCEPTED
+
+    def preflight_storage(self, cmd, link, peer):
+        action = cmd.p[0]
+        if action == 1.0:
+            self.vehicle.params.save()
+            return ACCEPTED
+        if action == 2.0:
+            if self.vehicle.commander.armed:
+                raise ValueError("cannot reset parameters while armed")
+            self.vehicle.reset_params()
+            return ACCEPTED
+        if action == 0.0:
+            return ACCEPTED
+        return UNSUPPORTED
+
+    # ---- messages on request ---------------------------------------------------------------
+    def request_message(self, cmd, link, peer):
+        if not math.isfinite(cmd.p[0]):
+            raise ValueError("param1 must be a message id")
+        msgs = self.server.on_request(int(cmd.p[0]), cmd.p[1], link)
+        if msgs is None:
+            raise ValueError(f"message {int(cmd.p[0])} cannot be requested")
+        self._then(*msgs)
+        return ACCEPTED
+
+    def autopilot_capabilities(self, cmd, link, peer):
+        self._then(self.server.autopilot_version())
+        return ACCEPTED
+
+    def protocol_version(self, cmd, link, peer):
+        self._then(self.server.protocol_version())
+        return ACCEPTED
+
+    def set_message_interval(self, cmd, link, peer):
+        mid, us = cmd.p[0], cmd.p[1]
+        if not (math.isfinite(mid) and math.isfinite(us)):
+            raise ValueError("message id and interval must be numbers")
+        self.server.set_interval(link, int(mid), us)
+        return ACCEPTED
+
+    def get_message_interval(self, cmd, link, peer):
+        if not math.isfinite(cmd.p[0]):
+            raise ValueError("param1 must be a message id")
+        self._then(self.server.message_interval(link, int(cmd.p[0])))
+        return ACCEPTED

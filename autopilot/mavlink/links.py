@@ -1,0 +1,130 @@
+"""UDP links: sockets, the peers heard on them, one pymavlink parser per peer.
+
+A link sends to its fixed targets (``--out``) and to every peer that has talked to it
+(``--listen`` and replies on ``--out`` sockets). Sockets never block: the control loop
+polls them between steps.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+
+from .dialect import mavlink
+
+PEER_TIMEOUT = 10.0  # s (wall) after which a peer that was heard, not configured, is dropped
+RECV_SIZE = 65535
+
+
+class Peer:
+    def __init__(self, addr, fixed: bool, src_system: int, src_component: int) -> None:
+        self.addr = addr
+        self.fixed = fixed
+        self.parser = mavlink.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
+        self.parser.robust_parsing = True
+        self.last_heard = 0.0
+        self.bad = 0
+        self.received = 0
+        self.sysid = 0  # of the last message heard from this peer
+        self.compid = 0
+
+
+class UdpLink:
+    """One UDP socket. ``profile`` ('gcs' or 'api') selects default stream rates."""
+
+    def __init__(self, name: str, profile: str, sysid: int, compid: int, bind=("0.0.0.0", 0), target=None) -> None:
+        self.name = name
+        self.profile = profile
+        self.sysid, self.compid = sysid, compid
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 1 << 20)
+        self.sock.bind(bind)
+        self.sock.setblocking(False)
+        self.encoder = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
+        self.peers: dict = {}
+        if target is not None:
+            self.peers[target] = Peer(target, True, sysid, compid)
+        self.sent = 0
+        self.send_errors = 0
+
+    def fileno(self) -> int:
+        return self.sock.fileno()
+
+    @property
+    def local_port(self) -> int:
+        return self.sock.getsockname()[1]
+
+    def receive(self, limit: int = 256) -> list:
+        """Up to ``limit`` datagrams → [(peer, message), ...]. Never raises for bad bytes."""
+        out = []
+        now = time.monotonic()
+        for _ in range(limit):
+            try:
+                data, addr = self.sock.recvfrom(RECV_SIZE)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:  # e.g. ICMP port unreachable surfaced on some systems
+                continue
+            peer = self.peers.get(addr)
+            if peer is None:
+                peer = self.peers[addr] = Peer(addr, False, self.sysid, self.compid)
+            peer.last_heard = now
+            try:
+                msgs = peer.parser.parse_buffer(data) or []
+            except Exception:  # pymavlink raises on some malformed input even when robust
+                peer.bad += 1
+                peer.parser = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
+                peer.parser.robust_parsing = True
+                continue
+            for m in msgs:
+                if m.get_type() == "BAD_DATA":
+                    peer.bad += 1
+                    continue
+                peer.received += 1
+                peer.sysid, peer.compid = m.get_srcSystem(), m.get_srcComponent()
+                out.append((peer, m))
+        return out
+
+    def live_peers(self):
+        now = time.monotonic()
+        stale = [a for a, p in self.peers.items() if not p.fixed and now - p.last_heard > PEER_TIMEOUT]
+        for a in stale:
+            del self.peers[a]
+        return self.peers.values()
+
+    def send(self, msg) -> None:
+        """Pack ``msg`` with this link's sequence numbers and send it to every peer."""
+        buf = msg.pack(self.encoder)
+        for peer in self.live_peers():
+            self._sendto(buf, peer.addr)
+
+    def send_to(self, msg, addr) -> None:
+        self._sendto(msg.pack(self.encoder), addr)
+
+    def _sendto(self, buf: bytes, addr) -> None:
+        try:
+            self.sock.sendto(buf, addr)
+            self.sent += 1
+        except OSError:
+            self.send_errors += 1
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def parse_hostport(text: str, option: str) -> tuple[str, int]:
+    host, sep, port = text.rpartition(":")
+    if not sep:
+        host, port = "127.0.0.1", text
+    try:
+        p = int(port)
+    except ValueError:
+        raise ValueError(f"{option} {text!r}: expected HOST:PORT") from None
+    if not (0 < p < 65536):
+        raise ValueError(f"{option} {text!r}: port must be 1..65535")
+    return host or "127.0.0.1", p
+
+
+def profile_for_port(port: int) -> str:
+    """PX4's convention: 14540–14549 are offboard API links, everything else a ground station."""
+    return "api" if 14540 <= port <= 14549 else "gcs"

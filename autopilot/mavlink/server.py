@@ -1,0 +1,282 @@
+"""The MAVLink side of the vehicle: links, streams and the microservices, and the dispatch
+of what arrives. It knows messages; the flight logic it drives knows physics. A packet
+can never take the process down: every handler runs inside one guard that counts and
+reports what went wrong."""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+import traceback
+
+from .. import __version__
+from ..commander import Mode
+from . import frames
+from .commands import CommandService
+from .dialect import MAVLink_protocol_version_message
+from .dialect import mavlink as M
+from .mission_service import MissionService
+from .modes import ORDER, TABLE, custom_mode, from_custom_mode
+from .param_service import ParamService
+from .streams import BY_ID, DATA_STREAM_GROUPS, STREAMS, Scheduler
+
+log = logging.getLogger("quadsim.mavlink")
+
+SEVERITY = {
+    "info": M.MAV_SEVERITY_INFO,
+    "notice": M.MAV_SEVERITY_NOTICE,
+    "warning": M.MAV_SEVERITY_WARNING,
+    "critical": M.MAV_SEVERITY_CRITICAL,
+    "error": M.MAV_SEVERITY_ERROR,
+}
+STATUSTEXT_PER_S = 20  # wall-time cap, so that hostile input cannot turn into a STATUSTEXT flood
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+    | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
+)
+REQUESTABLE_EXTRA = {
+    M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
+    300,
+    M.MAVLINK_MSG_ID_AVAILABLE_MODES,
+}
+
+
+def _version_number() -> int:
+    major, minor, patch = (int(p) for p in __version__.split(".")[:3])
+    return (major << 24) | (minor << 16) | (patch << 8) | M.FIRMWARE_VERSION_TYPE_DEV
+
+
+class MavlinkServer:
+    def __init__(self, vehicle, links) -> None:
+        self.vehicle = vehicle
+        self.links = list(links)
+        self.sched = {link: Scheduler(link.profile) for link in self.links}
+        self.params = ParamService(self, vehicle)
+        self.missions = MissionService(self, vehicle)
+        self.commands = CommandService(self, vehicle)
+        vehicle.missions = self.missions
+        vehicle.commander.notify = self.statustext
+        self.errors = 0  # handler exceptions caught
+        self.ignored = 0  # messages for another system or not handled
+        self.gcs_heartbeat_t = None  # simulation time of the last ground-station heartbeat
+        self._st_window = (0.0, 0)
+        self._dispatch = {
+            "HEARTBEAT": self._heartbeat,
+            "PARAM_REQUEST_LIST": self.params.handle,
+            "PARAM_REQUEST_READ": self.params.handle,
+            "PARAM_SET": self.params.handle,
+            "COMMAND_LONG": self.commands.handle,
+            "COMMAND_INT": self.commands.handle,
+            "SET_MODE": self._set_mode,
+            "SET_POSITION_TARGET_LOCAL_NED": self._setpoint_local,
+            "SET_POSITION_TARGET_GLOBAL_INT": self._setpoint_global,
+            "REQUEST_DATA_STREAM": self._request_data_stream,
+            "TIMESYNC": self._timesync,
+        }
+        for name in (
+            "MISSION_REQUEST_LIST",
+            "MISSION_REQUEST_INT",
+            "MISSION_REQUEST",
+            "MISSION_COUNT",
+            "MISSION_ITEM_INT",
+            "MISSION_ITEM",
+            "MISSION_CLEAR_ALL",
+            "MISSION_SET_CURRENT",
+            "MISSION_ACK",
+        ):
+            self._dispatch[name] = self.missions.handle
+        self.retune(vehicle.speedup)
+
+    # ---- receive -------------------------------------------------------------------------
+    def poll(self, limit: int = 256) -> int:
+        n = 0
+        for link in self.links:
+            for peer, msg in link.receive(limit):
+                n += 1
+                self.dispatch(link, peer, msg)
+        return n
+
+    def dispatch(self, link, peer, msg) -> None:
+        sysid = self.vehicle.sysid
+        tgt = getattr(msg, "target_system", 0)
+        if tgt not in (0, sysid):
+            self.ignored += 1
+            return
+        if getattr(msg, "target_component", 0) not in (0, M.MAV_COMP_ID_AUTOPILOT1) and msg.get_type() not in (
+            "SET_POSITION_TARGET_LOCAL_NED",
+            "SET_POSITION_TARGET_GLOBAL_INT",
+        ):
+            self.ignored += 1
+            return
+        handler = self._dispatch.get(msg.get_type())
+        if handler is None:
+            self.ignored += 1
+            return
+        try:
+            handler(link, peer, msg)
+        except Exception as exc:  # the vehicle never dies of a packet
+            self.errors += 1
+            log.warning("error handling %s: %s\n%s", msg.get_type(), exc, traceback.format_exc(limit=3))
+            self.statustext("error", f"{msg.get_type()} not handled: {type(exc).__name__}")
+
+    def _heartbeat(self, link, peer, msg) -> None:
+        if msg.type == M.MAV_TYPE_GCS or peer.compid in (M.MAV_COMP_ID_MISSIONPLANNER, 190):
+            self.gcs_heartbeat_t = self.vehicle.core.t
+
+    def _set_mode(self, link, peer, msg) -> None:
+        if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            self.statustext("warning", "SET_MODE: only custom (PX4) modes are supported")
+            return
+        mode = from_custom_mode(msg.custom_mode)
+        if mode is None:
+            self.statustext("warning", f"SET_MODE: custom mode {msg.custom_mode:#x} is not available")
+            return
+        ok, reason = self.vehicle.commander.set_mode(mode)
+        if not ok:
+            self.statustext("warning", f"Mode change denied: {reason}")
+
+    def _setpoint_local(self, link, peer, msg) -> None:
+        try:
+            sp = frames.setpoint_from_local_ned(msg, self.vehicle.core.t, self.vehicle.core.x)
+        except ValueError as exc:
+            self.statustext("warning", f"Offboard setpoint rejected: {exc}")
+            return
+        self.vehicle.commander.offboard_setpoint(sp)
+
+    def _setpoint_global(self, link, peer, msg) -> None:
+        try:
+            sp = frames.setpoint_from_global_int(msg, self.vehicle.core.t, self.vehicle.home)
+        except ValueError as exc:
+            self.statustext("warning", f"Offboard setpoint rejected: {exc}")
+            return
+        self.vehicle.commander.offboard_setpoint(sp)
+
+    def _request_data_stream(self, link, peer, msg) -> None:
+        sid, rate, start = int(msg.req_stream_id), float(msg.req_message_rate), int(msg.start_stop)
+        names = (
+            [s.name for s in STREAMS if s.name != "HEARTBEAT"]
+            if sid == M.MAV_DATA_STREAM_ALL
+            else DATA_STREAM_GROUPS.get(sid, [])
+        )
+        sched = self.sched[link]
+        for s in STREAMS:
+            if s.name in names:
+                sched.set_interval(s.msg_id, 0.0 if not start else (None if rate <= 0 else 1.0 / rate))
+
+    def _timesync(self, link, peer, msg) -> None:
+        if msg.tc1 == 0:
+            now_ns = int(self.vehicle.core.t * 1e9)
+            link.send_to(M.MAVLink_timesync_message(now_ns, msg.ts1), peer.addr)
+
+    # ---- send ------------------------------------------------------------------------------
+    def send_due(self) -> None:
+        t = self.vehicle.core.t
+        for link in self.links:
+            for mid in self.sched[link].due(t):
+                for m in BY_ID[mid].messages(self.vehicle):
+                    link.send(m)
+
+    def broadcast(self, msg) -> None:
+        for link in self.links:
+            link.send(msg)
+
+    def statustext(self, severity: str, text: str) -> None:
+        now = time.monotonic()
+        start, count = self._st_window
+        if now - start > 1.0:
+            start, count = now, 0
+        if count >= STATUSTEXT_PER_S:
+            return
+        self._st_window = (start, count + 1)
+        log.info("STATUSTEXT %s: %s", severity, text)
+        data = text.encode("utf-8", "replace")
+        sev = SEVERITY.get(severity, M.MAV_SEVERITY_INFO)
+        if len(data) <= 50:
+            self.broadcast(M.MAVLink_statustext_message(sev, data, 0, 0))
+            return
+        ident = (int(now * 1000) % 65535) + 1
+        for i in range(0, len(data), 50):
+            self.broadcast(M.MAVLink_statustext_message(sev, data[i : i + 50], ident, i // 50))
+
+    def pump(self) -> None:
+        self.params.pump()
+        self.missions.pump()
+
+    def retune(self, speedup: float) -> None:
+        for s in self.sched.values():
+            s.retune(speedup)
+
+    # ---- message requests -----------------------------------------------------------------
+    def autopilot_version(self):
+        sysid = self.vehicle.sysid
+        return M.MAVLink_autopilot_version_message(
+            CAPABILITIES,
+            _version_number(),
+            0,
+            0,
+            0,
+            [0] * 8,
+            [0] * 8,
+            [0] * 8,
+            0x1209,
+            0x5153,
+            0x5153000 + sysid,
+            [0] * 18,
+        )
+
+    def protocol_version(self):
+        return MAVLink_protocol_version_message(200, 100, 200, [0] * 8, [0] * 8)
+
+    def available_modes(self, index: int = 0) -> list:
+        n = len(ORDER)
+        out = []
+        for i, mode in enumerate(ORDER, start=1):
+            if index and i != index:
+                continue
+            main, sub, name, std = TABLE[mode]
+            out.append(M.MAVLink_available_modes_message(n, i, std, custom_mode(mode), 0, name.encode()))
+        return out
+
+    def on_request(self, msg_id: int, param2: float, link):
+        """Messages answering REQUEST_MESSAGE for ``msg_id``, or None if it cannot be requested."""
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return [self.autopilot_version()]
+        if msg_id == 300:
+            return [self.protocol_version()]
+        if msg_id == M.MAVLINK_MSG_ID_AVAILABLE_MODES:
+            idx = int(param2) if math.isfinite(param2) and param2 > 0 else 0
+            msgs = self.available_modes(idx)
+            return msgs or None
+        if msg_id == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
+            return None
+        stream = BY_ID.get(msg_id)
+        if stream is None:
+            return None
+        return stream.messages(self.vehicle)
+
+    def set_interval(self, link, msg_id: int, interval_us: float) -> None:
+        if msg_id not in BY_ID:
+            raise ValueError(f"message {msg_id} is not a stream this vehicle sends")
+        if interval_us == 0:
+            iv = None
+        elif interval_us < 0:
+            iv = 0.0
+        else:
+            iv = interval_us / 1e6
+        self.sched[link].set_interval(msg_id, iv)
+
+    def message_interval(self, link, msg_id: int):
+        rate = self.sched[link].effective_rate(msg_id) if msg_id in BY_ID else 0.0
+        us = int(round(1e6 / rate)) if rate > 0 else -1
+        return M.MAVLink_message_interval_message(msg_id, us)
+
+
+__all__ = ["MavlinkServer", "Mode"]

@@ -1,0 +1,223 @@
+"""The parameter table: the one list the parameter protocol, validation, persistence and
+the documentation (``docs/parameters.md``) read.
+
+Each parameter: name (≤ 16 chars, the MAVLink id), type (``int`` travels as INT32, encoded
+byte-wise in PARAM_VALUE's float; ``float`` as REAL32), unit, range [min, max], default,
+description, and the subsystem a change affects (``group``): ``pd``, ``lqr``, ``lqi`` and
+``ctl`` re-design the controllers at once.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Param:
+    name: str
+    type: str  # "int" or "float"
+    unit: str
+    min: float
+    max: float
+    default: float
+    description: str
+    group: str = "misc"
+
+
+def _f(name, unit, lo, hi, default, desc, group="misc"):
+    return Param(name, "float", unit, lo, hi, default, desc, group)
+
+
+def _i(name, unit, lo, hi, default, desc, group="misc"):
+    return Param(name, "int", unit, lo, hi, default, desc, group)
+
+
+TABLE: tuple[Param, ...] = (
+    # Controller choice and shared limits.
+    _i("CTL_TYPE", "", 0, 2, 2, "Controller in use: 0 = PD cascade, 1 = LQR, 2 = LQI. Bumpless in flight.", "ctl"),
+    _f(
+        "CTL_MAX_TILT",
+        "rad",
+        0.1,
+        1.0,
+        0.6,
+        "Largest roll/pitch the position loops may ask for (all controllers).",
+        "ctl",
+    ),
+    _i(
+        "CTL_ACC_FF",
+        "",
+        0,
+        1,
+        0,
+        "1 = add the reference acceleration as feed-forward (the paper's laws have none).",
+        "ctl",
+    ),
+    # PD cascade (Table II).
+    _f("PD_ATT_P", "N m/rad", 0.001, 100.0, 1.17, "PD roll/pitch proportional gain K_p (Table II).", "pd"),
+    _f("PD_ATT_D", "N m s/rad", 0.0001, 10.0, 0.277, "PD roll/pitch derivative gain K_d (Table II).", "pd"),
+    _f("PD_YAW_P", "N m/rad", 0.001, 100.0, 0.208, "PD yaw proportional gain (Table II).", "pd"),
+    _f("PD_YAW_D", "N m s/rad", 0.0001, 10.0, 0.074, "PD yaw derivative gain (Table II).", "pd"),
+    _f("PD_Z_P", "N/m", 0.01, 1000.0, 10.40, "PD altitude proportional gain (Table II).", "pd"),
+    _f("PD_Z_D", "N s/m", 0.001, 1000.0, 3.68, "PD altitude derivative gain (Table II).", "pd"),
+    _f("PD_XY_P", "N/m", 0.01, 1000.0, 1.46, "PD horizontal position proportional gain (Table II).", "pd"),
+    _f("PD_XY_D", "N s/m", 0.001, 1000.0, 1.56, "PD horizontal position derivative gain (Table II).", "pd"),
+    _f("PD_D_FILT_N", "rad/s", 1.0, 1000.0, 100.0, "Bandwidth N of the PD derivative filter K_d N s/(s+N).", "pd"),
+    # LQR state and input weights (diagonals; Table II, attitude/rate by Bryson's rule). LQI's Q_x = these.
+    _f("LQR_Q_X", "1/m²", 0.0, 1e4, 5.0, "LQR/LQI state weight on x (Table II).", "lqr"),
+    _f("LQR_Q_Y", "1/m²", 0.0, 1e4, 5.0, "LQR/LQI state weight on y (Table II).", "lqr"),
+    _f("LQR_Q_Z", "1/m²", 0.0, 1e4, 1.0, "LQR/LQI state weight on z (Table II).", "lqr"),
+    _f("LQR_Q_VX", "s²/m²", 0.0, 1e4, 5.0, "LQR/LQI state weight on x velocity (Table II).", "lqr"),
+    _f("LQR_Q_VY", "s²/m²", 0.0, 1e4, 5.0, "LQR/LQI state weight on y velocity (Table II).", "lqr"),
+    _f("LQR_Q_VZ", "s²/m²", 0.0, 1e4, 15.0, "LQR/LQI state weight on z velocity (Table II, Q66).", "lqr"),
+    _f("LQR_Q_ROLL", "1/rad²", 0.0, 1e4, 4.0, "LQR/LQI weight on roll (Bryson: 0.5 rad).", "lqr"),
+    _f("LQR_Q_PITCH", "1/rad²", 0.0, 1e4, 4.0, "LQR/LQI weight on pitch (Bryson: 0.5 rad).", "lqr"),
+    _f("LQR_Q_YAW", "1/rad²", 0.0, 1e4, 4.0, "LQR/LQI weight on yaw (Bryson: 0.5 rad).", "lqr"),
+    _f("LQR_Q_P", "s²/rad²", 0.0, 1e4, 0.25, "LQR/LQI weight on roll rate (Bryson: 2 rad/s).", "lqr"),
+    _f("LQR_Q_Q", "s²/rad²", 0.0, 1e4, 0.25, "LQR/LQI weight on pitch rate (Bryson: 2 rad/s).", "lqr"),
+    _f("LQR_Q_R", "s²/rad²", 0.0, 1e4, 0.25, "LQR/LQI weight on yaw rate (Bryson: 2 rad/s).", "lqr"),
+    _f("LQR_R_U1", "1/N²", 1e-4, 1e4, 1.0, "LQR input weight on thrust U1 (Table II).", "lqr"),
+    _f("LQR_R_U2", "1/(N m)²", 1e-4, 1e4, 1.0, "LQR input weight on roll torque U2 (Table II).", "lqr"),
+    _f("LQR_R_U3", "1/(N m)²", 1e-4, 1e4, 1.0, "LQR input weight on pitch torque U3 (Table II).", "lqr"),
+    _f("LQR_R_U4", "1/(N m)²", 1e-4, 1e4, 1.0, "LQR input weight on yaw torque U4 (Table II).", "lqr"),
+    # LQI integral and input weights.
+    _f("LQI_QI_X", "1/(m² s²)", 0.0, 1e5, 300.0, "LQI weight on the x integral (Table II).", "lqi"),
+    _f("LQI_QI_Y", "1/(m² s²)", 0.0, 1e5, 300.0, "LQI weight on the y integral (Table II).", "lqi"),
+    _f("LQI_QI_Z", "1/(m² s²)", 0.0, 1e5, 600.0, "LQI weight on the z integral (Table II).", "lqi"),
+    _f("LQI_QI_YAW", "1/(rad² s²)", 0.0, 1e5, 300.0, "LQI weight on the yaw integral (Table II).", "lqi"),
+    _f("LQI_R_U1", "1/N²", 1e-4, 1e4, 0.1, "LQI input weight on thrust (Table II).", "lqi"),
+    _f("LQI_R_U2", "1/(N m)²", 1e-4, 1e4, 0.1, "LQI input weight on roll torque (Table II).", "lqi"),
+    _f("LQI_R_U3", "1/(N m)²", 1e-4, 1e4, 0.1, "LQI input weight on pitch torque (Table II).", "lqi"),
+    _f("LQI_R_U4", "1/(N m)²", 1e-4, 1e4, 0.1, "LQI input weight on yaw torque (Table II).", "lqi"),
+    _f("LQI_INT_LIM_XY", "m s", 0.01, 100.0, 3.0, "Clamp of the x and y integrators (anti-windup).", "lqi"),
+    _f("LQI_INT_LIM_Z", "m s", 0.01, 100.0, 3.0, "Clamp of the z integrator (anti-windup).", "lqi"),
+    _f("LQI_INT_LIM_YAW", "rad s", 0.01, 100.0, 1.0, "Clamp of the yaw integrator (anti-windup).", "lqi"),
+    # Simulation.
+    _f("SIM_WIND_N", "N", -20.0, 20.0, 0.0, "Disturbance force on the vehicle, north component (local NED).", "sim"),
+    _f("SIM_WIND_E", "N", -20.0, 20.0, 0.0, "Disturbance force on the vehicle, east component (local NED).", "sim"),
+    _f("SIM_WIND_D", "N", -20.0, 20.0, 0.0, "Disturbance force on the vehicle, down component (local NED).", "sim"),
+    _f("SIM_SPEEDUP", "", 0.1, 1000.0, 1.0, "Simulation speed as a multiple of real time.", "sim"),
+    _f("SIM_BAT_DRAIN", "", 0.0, 1000.0, 1.0, "Battery discharge multiplier (0 = never drains).", "sim"),
+    # Flight logic (PX4 names where PX4 has one).
+    _f("MIS_TAKEOFF_ALT", "m", 0.5, 100.0, 2.5, "Take-off altitude above home.", "nav"),
+    _f("MPC_XY_CRUISE", "m/s", 0.1, 15.0, 2.0, "Horizontal speed of missions, go-to and return.", "nav"),
+    _f("MPC_Z_VEL_UP", "m/s", 0.1, 5.0, 1.0, "Climb speed in take-off and return.", "nav"),
+    _f("MPC_LAND_SPEED", "m/s", 0.1, 3.0, 0.7, "Descent speed when landing.", "nav"),
+    _f("MPC_ACC_HOR", "m/s²", 0.1, 10.0, 1.0, "Acceleration limit of automatic moves.", "nav"),
+    _f("NAV_ACC_RAD", "m", 0.05, 50.0, 0.5, "Default waypoint acceptance radius.", "nav"),
+    _f("RTL_RETURN_ALT", "m", 0.5, 200.0, 5.0, "Altitude above home at which the vehicle returns.", "nav"),
+    _f("COM_OF_LOSS_T", "s", 0.1, 60.0, 1.0, "Offboard setpoint timeout (simulation time) before holding.", "nav"),
+    _f("COM_DISARM_LAND", "s", 0.0, 60.0, 2.0, "Disarm this long after landing (0 = at once).", "nav"),
+    _f(
+        "COM_DISARM_PRFLT",
+        "s",
+        0.0,
+        600.0,
+        10.0,
+        "Disarm if armed this long on the ground without taking off (0 = never).",
+        "nav",
+    ),
+    _f("BAT_CAPACITY", "mAh", 100.0, 100000.0, 2200.0, "Battery capacity.", "bat"),
+    _i("BAT_N_CELLS", "", 1, 12, 3, "Battery cells in series.", "bat"),
+    _f("BAT_LOW_THR", "", 0.0, 1.0, 0.15, "Charge fraction under which arming is refused.", "bat"),
+)
+
+BY_NAME: dict[str, Param] = {p.name: p for p in TABLE}
+INDEX: dict[str, int] = {p.name: i for i, p in enumerate(TABLE)}
+
+
+class ParamError(ValueError):
+    """A parameter set that was refused; the message names the parameter and the reason."""
+
+
+def check(name: str, value) -> float | int:
+    """Validate ``value`` for ``name``; return it as the parameter's type, or raise ParamError."""
+    p = BY_NAME.get(name)
+    if p is None:
+        raise ParamError(f"unknown parameter {name!r}")
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParamError(f"{name}: {value!r} is not a number") from None
+    if not math.isfinite(v):
+        raise ParamError(f"{name}: {value!r} is not finite")
+    if p.type == "int":
+        if v != round(v):
+            raise ParamError(f"{name}: {value!r} is not an integer")
+        v = int(round(v))
+    if not (p.min <= v <= p.max):
+        raise ParamError(f"{name}: {value!r} outside [{p.min:g}, {p.max:g}]")
+    return v
+
+
+class ParamStore:
+    """Current values, validated sets, atomic persistence. Knows nothing of MAVLink."""
+
+    def __init__(self, path: str | None = None) -> None:
+        self.values: dict[str, float | int] = {
+            p.name: (int(p.default) if p.type == "int" else p.default) for p in TABLE
+        }
+        self.path = path
+        self.load_message = ""
+
+    def __getitem__(self, name: str):
+        return self.values[name]
+
+    def set(self, name: str, value) -> float | int:
+        """Validated set (raises ParamError and changes nothing if refused)."""
+        v = check(name, value)
+        self.values[name] = v
+        return v
+
+    def load(self) -> str:
+        """Load ``path`` if it exists. A bad file is left in place and defaults are kept."""
+        if not self.path or not os.path.exists(self.path):
+            self.load_message = f"no parameter file at {self.path}: defaults" if self.path else "defaults"
+            return self.load_message
+        try:
+            with open(self.path, encoding="utf-8") as f:
+                data = json.load(f)
+            if not isinstance(data, dict):
+                raise ValueError("the file does not hold a JSON object")
+            staged = dict(self.values)
+            for name, value in data.items():
+                staged[name] = check(name, value)
+        except (OSError, ValueError) as exc:
+            self.load_message = f"parameter file {self.path} not used ({exc}); defaults kept, file left as it is"
+            return self.load_message
+        self.values = staged
+        self.load_message = f"loaded {len(data)} parameters from {self.path}"
+        return self.load_message
+
+    def save(self) -> None:
+        """Write all values atomically: a temporary file in the same folder, fsync, rename."""
+        if not self.path:
+            return
+        folder = os.path.dirname(os.path.abspath(self.path))
+        os.makedirs(folder, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=".params-", dir=folder)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as f:
+                json.dump(self.values, f, indent=1, sort_keys=True)
+                f.flush()
+                os.fsync(f.fileno())
+            os.replace(tmp, self.path)
+        except BaseException:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
+            raise
+
+
+def markdown_table() -> str:
+    """The parameter list as a Markdown table (docs/parameters.md is this, regenerated)."""
+    lines = ["| name | type | unit | range | default | description |", "|---|---|---|---|---|---|"]
+    for p in TABLE:
+        default = f"{int(p.default)}" if p.type == "int" else f"{p.default:g}"
+        lines.append(
+            f"| `{p.name}` | {p.type} | {p.unit or '—'} | {p.min:g} … {p.max:g} | {default} | {p.description} |"
+        )
+    return "\n".join(lines)

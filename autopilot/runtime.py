@@ -1,0 +1,203 @@
+"""The real-time vehicle: the fixed-step loop paced to real time × SIM_SPEEDUP, and its
+command-line options.
+
+The loop never waits on a socket while a step is due: it runs the steps that are due, then
+polls every socket without blocking, sends the telemetry that is due, and sleeps in
+``select`` until the next step (waking early when a packet arrives).
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import select
+import signal
+import time
+
+import numpy as np
+
+from . import params as P
+from .geo import Home
+from .mavlink.links import UdpLink, parse_hostport, profile_for_port
+from .mavlink.server import MavlinkServer
+from .vehicle import Vehicle
+
+log = logging.getLogger("quadsim")
+
+MAX_BATCH_WALL = 0.004  # s of stepping before the loop services the sockets again
+MAX_BEHIND = 0.25  # s (wall) behind schedule after which the clock re-anchors (the loop could not keep up)
+
+
+class LoopStats:
+    """Lateness of each step against its wall-clock deadline, and how far the loop kept up."""
+
+    def __init__(self, capacity: int = 2_000_000) -> None:
+        self.late = np.zeros(capacity, dtype=np.float32)
+        self.n = 0
+        self.slips = 0
+        self.busy = 0.0
+        self.t_wall0 = time.monotonic()
+        self.sim0 = 0.0
+
+    def add(self, lateness: float) -> None:
+        if self.n < len(self.late):
+            self.late[self.n] = lateness
+            self.n += 1
+
+    def summary(self, sim_t: float) -> dict:
+        wall = time.monotonic() - self.t_wall0
+        late = self.late[: self.n].astype(float) * 1e3
+        pct = (lambda q: float(np.percentile(late, q))) if self.n else (lambda q: None)
+        return {
+            "steps": self.n,
+            "wall_s": wall,
+            "sim_s": sim_t - self.sim0,
+            "achieved_speedup": (sim_t - self.sim0) / wall if wall > 0 else None,
+            "lateness_ms": {
+                "p50": pct(50),
+                "p90": pct(90),
+                "p99": pct(99),
+                "max": float(late.max()) if self.n else None,
+            },
+            "slips": self.slips,
+            "busy_fraction": self.busy / wall if wall > 0 else None,
+        }
+
+
+class Runtime:
+    def __init__(self, vehicle: Vehicle, server: MavlinkServer) -> None:
+        self.vehicle = vehicle
+        self.server = server
+        self.stop = False
+        self.stats = LoopStats()
+        vehicle.on_speedup = self._speedup_changed
+        self._anchor()
+
+    def _anchor(self) -> None:
+        self.wall0 = time.monotonic()
+        self.sim0 = self.vehicle.core.t
+        self.speedup = self.vehicle.speedup
+
+    def _speedup_changed(self, value: float) -> None:
+        self._anchor()
+        self.server.retune(value)
+
+    def deadline(self, sim_t: float) -> float:
+        return self.wall0 + (sim_t - self.sim0) / self.speedup
+
+    def run(self, duration: float | None = None) -> None:
+        v, core, server = self.vehicle, self.vehicle.core, self.server
+        dt = core.dt
+        socks = [link.sock for link in server.links]
+        self.stats.sim0 = core.t
+        self.stats.t_wall0 = time.monotonic()
+        t_end = None if duration is None else core.t + duration
+        busy_since = time.monotonic()
+        while not self.stop:
+            now = time.monotonic()
+            batch_end = now + MAX_BATCH_WALL
+            stepped = False
+            while True:
+                due = self.deadline(core.t + dt)
+                if now < due:
+                    break
+                if now - due > MAX_BEHIND:
+                    self.stats.slips += 1
+                    self._anchor()
+                    due = self.deadline(core.t + dt)
+                v.step()
+                stepped = True
+                self.stats.add(now - due)
+                now = time.monotonic()
+                if now > batch_end:
+                    break
+            if stepped:
+                server.send_due()
+            server.poll()
+            server.pump()
+            if t_end is not None and core.t >= t_end:
+                break
+            now = time.monotonic()
+            self.stats.busy += now - busy_since
+            wait = self.deadline(core.t + dt) - now
+            if wait > 0:
+                try:
+                    select.select(socks, [], [], wait)
+                except InterruptedError:
+                    pass
+            busy_since = time.monotonic()
+            wall = busy_since - self.stats.t_wall0
+            v.loop_load = self.stats.busy / wall if wall > 0 else 0.0
+
+
+def build_links(args, sysid: int) -> list[UdpLink]:
+    links = []
+    outs = args.out or []
+    if not outs:
+        base = 14540 + (args.instance or 0)
+        outs = ["127.0.0.1:14550", f"127.0.0.1:{base}"]
+    for text in outs:
+        host, port = parse_hostport(text, "--out")
+        links.append(UdpLink(f"out {host}:{port}", profile_for_port(port), sysid, 1, target=(host, port)))
+    for text in args.listen or []:
+        host, port = parse_hostport(text if ":" in text else f"0.0.0.0:{text}", "--listen")
+        links.append(UdpLink(f"listen {host}:{port}", profile_for_port(port), sysid, 1, bind=(host, port)))
+    return links
+
+
+def default_params_path(sysid: int) -> str:
+    base = os.environ.get("XDG_STATE_HOME") or os.path.expanduser("~/.local/state")
+    return os.path.join(base, "quadsim", f"params-sys{sysid}.json")
+
+
+def run_vehicle(args) -> int:
+    logging.basicConfig(
+        level=getattr(logging, args.log_level.upper(), logging.INFO),
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+    )
+    sysid = args.sysid if args.sysid is not None else 1 + (args.instance or 0)
+    if not 1 <= sysid <= 255:
+        raise ValueError(f"--sysid {sysid}: must be 1..255")
+    home = Home.parse(args.home) if args.home else Home()
+    store = P.ParamStore(args.params or default_params_path(sysid))
+    msg = store.load()
+    log.info(msg)
+    if args.speedup is not None:
+        store.set("SIM_SPEEDUP", args.speedup)
+    links = build_links(args, sysid)
+    vehicle = Vehicle(store, home, sysid)
+    vehicle.core.warm_up()
+    server = MavlinkServer(vehicle, links)
+    runtime = Runtime(vehicle, server)
+
+    def _stop(signum, frame):
+        runtime.stop = True
+
+    signal.signal(signal.SIGTERM, _stop)
+    signal.signal(signal.SIGINT, _stop)
+    for link in links:
+        log.info("link %s (%s profile) on local port %d", link.name, link.profile, link.local_port)
+    log.info(
+        "vehicle sysid %d, controller %s, speed-up %g, home %.6f,%.6f,%.1f, parameters %s",
+        sysid,
+        vehicle.core.controller_name,
+        vehicle.speedup,
+        home.lat,
+        home.lon,
+        home.alt,
+        store.path,
+    )
+    if "not used" in msg:
+        server.statustext("warning", msg[:150])
+    try:
+        runtime.run(duration=args.duration)
+    finally:
+        store.save()
+        if args.stats:
+            with open(args.stats, "w", encoding="utf-8") as f:
+                json.dump(runtime.stats.summary(vehicle.core.t), f, indent=1)
+        for link in links:
+            link.close()
+        log.info("stopped at t = %.2f s; parameters saved to %s", vehicle.core.t, store.path)
+    return 0

@@ -1,0 +1,123 @@
+"""One simulated vehicle: the composition of flight core, commander, battery, home and
+parameters. Parameter changes are applied here (re-design, controller switch, wind).
+
+The wind parameters are named in MAVLink's local NED (SIM_WIND_N/E/D), so their value
+passes through :mod:`autopilot.mavlink.frames`, the one NED ↔ flight-core conversion.
+"""
+
+from __future__ import annotations
+
+import time
+
+from sim_bridge.vehicle import VehicleParams
+
+from . import params as P
+from .battery import Battery
+from .commander import Commander
+from .flight import FlightCore
+from .geo import Home
+from .mavlink import frames
+
+
+class Vehicle:
+    def __init__(
+        self, params: P.ParamStore, home: Home | None = None, sysid: int = 1, airframe: VehicleParams | None = None
+    ) -> None:
+        self.params = params
+        self.home = home or Home()
+        self.sysid = sysid
+        self.core = FlightCore(airframe or VehicleParams(), params)
+        self.battery = Battery(float(params["BAT_CAPACITY"]), int(params["BAT_N_CELLS"]))
+        self.commander = Commander(self.core, params, self.battery)
+        self.commander.home = self.home.home_local()
+        self.missions = None  # the MAVLink mission service, once attached
+        self.boot_unix = time.time()
+        self.loop_load = 0.0
+        self.on_speedup = lambda value: None
+        self._apply_wind()
+
+    # ---- time (simulation time everywhere) ----------------------------------------------
+    @property
+    def time_boot_ms(self) -> int:
+        return int(self.core.t * 1000) & 0xFFFFFFFF
+
+    @property
+    def time_usec(self) -> int:
+        return int(self.core.t * 1e6)
+
+    @property
+    def unix_usec(self) -> int:
+        return int((self.boot_unix + self.core.t) * 1e6)
+
+    @property
+    def speedup(self) -> float:
+        return float(self.params["SIM_SPEEDUP"])
+
+    @property
+    def throttle(self) -> float:
+        v = self.core.vehicle
+        return min(1.0, max(0.0, self.core.u[0] / (4 * v.k_f * v.omega_max**2)))
+
+    # ---- parameters ---------------------------------------------------------------------
+    def set_param(self, name: str, value) -> str:
+        """Validate and apply one parameter. Returns '' or why it was refused (nothing changed)."""
+        try:
+            new = P.check(name, value)
+        except P.ParamError as exc:
+            return str(exc)
+        old = self.params[name]
+        if new == old:
+            return ""
+        self.params.values[name] = new
+        try:
+            self._apply(name)
+        except ValueError as exc:
+            self.params.values[name] = old
+            try:
+                self._apply(name)
+            except ValueError:
+                pass
+            return f"{name}={value!r}: {exc}"
+        self.params.save()
+        return ""
+
+    def reset_params(self) -> None:
+        for p in P.TABLE:
+            self.params.values[p.name] = int(p.default) if p.type == "int" else p.default
+        self.core.redesign()
+        self.core.select(int(self.params["CTL_TYPE"]))
+        self._apply_wind()
+        self.on_speedup(self.speedup)
+        self.params.save()
+
+    def _apply(self, name: str) -> None:
+        group = P.BY_NAME[name].group
+        if name == "CTL_TYPE":
+            self.core.select(int(self.params[name]))
+        elif group in ("ctl", "pd", "lqr", "lqi"):
+            self.core.redesign()
+        elif name.startswith("SIM_WIND_"):
+            self._apply_wind()
+        elif name == "SIM_SPEEDUP":
+            self.on_speedup(self.speedup)
+        elif name == "BAT_CAPACITY":
+            self.battery.capacity_mah = float(self.params[name])
+        elif name == "BAT_N_CELLS":
+            self.battery.cells = int(self.params[name])
+
+    def _apply_wind(self) -> None:
+        self.core.force[:] = frames.ned_to_enu(
+            float(self.params["SIM_WIND_N"]), float(self.params["SIM_WIND_E"]), float(self.params["SIM_WIND_D"])
+        )
+
+    def set_home(self, lat: float, lon: float, alt: float) -> None:
+        self.home.set_home(lat, lon, alt)
+        self.commander.home = self.home.home_local()
+        if self.missions is not None:
+            self.missions.reload()
+
+    # ---- one step ------------------------------------------------------------------------
+    def step(self) -> None:
+        self.commander.update()
+        ok = self.core.step()
+        self.commander.after_step(ok)
