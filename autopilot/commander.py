@@ -265,7 +265,7 @@ class Commander:
     def _ref_yaw(self) -> float:
         return float(self.core.x[8]) if self.landed else float(self.core.ref[9])
 
-    def _enter(self, mode: Mode, keep_takeoff: bool = False) -> None:
+    def _enter(self, mode: Mode, keep_takeoff: bool = False, hold_at=None) -> None:
         prev = self.mode
         self.mode = mode
         t = self.t
@@ -275,7 +275,9 @@ class Commander:
         if mode in (Mode.POSCTL, Mode.LOITER):
             x = self.core.x
             pos = list(self._ref_pos()) if self.landed else [float(x[0]), float(x[1]), float(x[2])]
-            if not self.landed:  # stop where braking at the automatic acceleration ends
+            if hold_at is not None:
+                pos = list(hold_at)
+            elif not self.landed:  # stop where braking at the automatic acceleration ends
                 a = self._acc()
                 for i in range(3):
                     pos[i] += x[3 + i] * abs(x[3 + i]) / (2 * a)
@@ -349,7 +351,7 @@ class Commander:
             self._enter(Mode.LOITER)
         if self.mode is Mode.TAKEOFF and self.motion.done(t) and abs(self.position()[2] - self.takeoff_target) < 0.2:
             self.notify(INFO, "Takeoff complete")
-            self._enter(Mode.LOITER)
+            self._enter(Mode.LOITER, hold_at=self.motion.target())
         if self.mode is Mode.RTL and self.rtl_phase in ("climb", "return") and self.motion.done(t):
             self.motion = self._rtl_motion(t)
         if self.mode is Mode.MISSION and self.runner is not None:

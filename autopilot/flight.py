@@ -12,7 +12,7 @@ from sim_bridge.clock import REASONS, RUN_OK, closed_loop_step
 from sim_bridge.plant import PLANT_OK, plant_step
 from sim_bridge.vehicle import VehicleParams
 
-from .controllers import KIND_LQI, LQIController, LQRController, PDController
+from .controllers import LQIController, LQRController, PDController
 from .params import ParamStore
 
 CONTROLLER_NAMES = {0: "pd", 1: "lqr", 2: "lqi"}
@@ -71,6 +71,7 @@ class FlightCore:
         self.controllers = build_controllers(vehicle, params)
         self.kind = int(params["CTL_TYPE"])
         self._zero = np.zeros(4)
+        self._match = None
 
     @property
     def controller(self):
@@ -110,8 +111,10 @@ class FlightCore:
 
     def _hand_over(self, old, new) -> None:
         new.reset()  # PD: filters start from the current error (no derivative kick)
-        if self.motors_on and new.kind == KIND_LQI and isinstance(new, LQIController):
-            new.match_output(self.x, self.ref, self.u)  # LQI continues from the last command
+        # LQI continues from the last command. Matched in the next step, against the state and
+        # reference that step will use (matching against the previous reference would leave
+        # a jump of K_x times one step of reference motion).
+        self._match = new if self.motors_on and isinstance(new, LQIController) else None
 
     def engage(self) -> None:
         """Motors on from rest: the controller starts with a clean memory."""
@@ -129,6 +132,9 @@ class FlightCore:
         """One step of ``dt``. Returns False (and cuts the motors) if the step diverged."""
         if self.motors_on:
             ctl = self.controllers[self.kind]
+            if self._match is ctl:
+                ctl.match_output(self.x, self.ref, self.u)
+            self._match = None
             status, sat = closed_loop_step(
                 self.x,
                 self.ref,

@@ -91,7 +91,7 @@ class MissionRunner:
             self.motion = self.ctx.start_rtl(t)
             self.phase = "rtl"
         else:  # WAYPOINT, LOITER_TIME
-            if self.ctx.landed():
+            if self.ctx.landed:
                 self.motion = self.ctx.start_takeoff(max(self.ctx.takeoff_alt(), self._target(item)[2]), t)
                 self.phase = "auto_takeoff"
                 return

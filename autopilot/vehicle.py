@@ -118,6 +118,24 @@ class Vehicle:
 
     # ---- one step ------------------------------------------------------------------------
     def step(self) -> None:
-        self.commander.update()
+        try:
+            self.commander.update()
+        except Exception as exc:  # a bug in the flight logic must not stop the vehicle
+            self._recover(exc)
         ok = self.core.step()
         self.commander.after_step(ok)
+
+    def _recover(self, exc: Exception) -> None:
+        import logging
+        import traceback
+
+        self.internal_errors = getattr(self, "internal_errors", 0) + 1
+        if self.internal_errors <= 3:
+            logging.getLogger("quadsim").error("flight logic error: %s\n%s", exc, traceback.format_exc())
+        self.commander.notify("critical", f"Internal error ({type(exc).__name__}): holding")
+        try:
+            self.commander.runner = None
+            self.commander.set_mode(self.commander.mode.__class__.LOITER)
+            self.commander.motion.fill(self.core.t, self.core.ref)
+        except Exception:
+            self.core.cut()

@@ -19,6 +19,8 @@ os.environ.setdefault("MAVLINK20", "1")
 
 from pymavlink import mavutil  # noqa: E402
 
+import autopilot.mavlink.dialect  # noqa: E402,F401  (registers PROTOCOL_VERSION for decoding)
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -45,8 +47,17 @@ class VehicleProcess:
         self.workdir = Path(workdir)
         self.params_file = params_file or self.workdir / "params.json"
         self.log_path = self.workdir / f"vehicle-{int(time.time() * 1000)}.log"
-        cmd = [sys.executable, "-m", "autopilot", "--params", str(self.params_file), "--speedup", str(speedup),
-               "--log-level", "info"]
+        cmd = [
+            sys.executable,
+            "-m",
+            "autopilot",
+            "--params",
+            str(self.params_file),
+            "--speedup",
+            str(speedup),
+            "--log-level",
+            "info",
+        ]
         for p in out_ports:
             cmd += ["--out", f"127.0.0.1:{p}"]
         cmd += list(extra)
@@ -74,8 +85,9 @@ class Gcs:
 
     def __init__(self, sysid: int = 255, compid: int = 190) -> None:
         self.port = free_udp_port()
-        self.m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=sysid,
-                                            source_component=compid)
+        self.m = mavutil.mavlink_connection(
+            f"udpin:127.0.0.1:{self.port}", source_system=sysid, source_component=compid, dialect="development"
+        )
 
     def close(self) -> None:
         self.m.close()

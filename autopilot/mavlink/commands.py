@@ -113,6 +113,8 @@ class CommandService:
 
     def takeoff(self, cmd, link, peer):
         alt = cmd.p[6]
+        if math.isinf(alt):
+            raise ValueError("takeoff altitude is infinite (NaN means: the default)")
         rel = None
         if math.isfinite(alt):
             relative = cmd.is_int and cmd.frame in (

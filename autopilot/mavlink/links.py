@@ -76,6 +76,11 @@ class UdpLink:
                 peer.parser = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
                 peer.parser.robust_parsing = True
                 continue
+            if peer.parser.buf_len() > 0:
+                # A UDP datagram holds whole frames: bytes left over are a truncated frame or a
+                # lying length field, and must not swallow the frames of the next datagram.
+                peer.bad += 1
+                _drop_partial(peer.parser)
             for m in msgs:
                 if m.get_type() == "BAD_DATA":
                     peer.bad += 1
@@ -110,6 +115,12 @@ class UdpLink:
 
     def close(self) -> None:
         self.sock.close()
+
+
+def _drop_partial(parser) -> None:
+    parser.buf = bytearray()
+    parser.buf_index = 0
+    parser.expected_length = mavlink.HEADER_LEN_V1 + 2
 
 
 def parse_hostport(text: str, option: str) -> tuple[str, int]:

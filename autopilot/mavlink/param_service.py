@@ -94,10 +94,10 @@ class ParamService:
         wire = float(msg.param_value)
         value = decode(p, wire, int(msg.param_type)) if math.isfinite(wire) or p.type == "int" else wire
         error = self.vehicle.set_param(name, value)
+        # Echo the (new or unchanged) value to every link, as PX4 does; then say why if refused.
+        self.server.broadcast(self.value_message(P.INDEX[name]))
         if error:
             self.server.statustext("warning", f"Param set refused: {error}")
-        # Echo the (new or unchanged) value to every link, as PX4 does.
-        self.server.broadcast(self.value_message(P.INDEX[name]))
 
     def _error(self, link, peer, name: str, index: int, code: int) -> None:
         msg = M.MAVLink_param_error_message(peer.sysid, peer.compid, name.encode()[:16], index, code)
