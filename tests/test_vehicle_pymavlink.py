@@ -247,7 +247,7 @@ def test_flight_offboard_switch_mission_return(vehicle):
         wire = struct.unpack("<f", struct.pack("<i", ctl))[0]
         m.mav.param_set_send(1, 1, b"CTL_TYPE", wire, M.MAV_PARAM_TYPE_INT32)
         stream(4.0)
-        assert wait(m, "NAMED_VALUE_FLOAT", 2, lambda v: v.name == "CTL_TYPE" and v.value == ctl) is not None
+        assert wait(m, "NAMED_VALUE_FLOAT", 2, lambda v, c=ctl: v.name == "CTL_TYPE" and v.value == c) is not None
         worst = 0.0
         for _ in range(20):
             p = wait(m, "LOCAL_POSITION_NED", 1)
@@ -335,3 +335,57 @@ def test_bad_input_changes_nothing_and_the_vehicle_survives(vehicle):
     assert hb.custom_mode == PX4_POSCTL
     assert wait(m, "MISSION_CURRENT", 3).total == 0
     assert veh.proc.poll() is None
+
+
+def test_fence_and_rally_transfers_like_qgroundcontrol(vehicle):
+    m, _ = vehicle
+    # QGroundControl downloads mission, fence and rally at connect: empty lists are answers too.
+    for mtype in (0, 1, 2):
+        m.mav.mission_request_list_send(1, 1, mtype)
+        c = wait(m, "MISSION_COUNT", 3, lambda c, t=mtype: c.mission_type == t)
+        assert c is not None and c.count == 0
+    lat0, lon0 = 473977420, 85455940
+    fence = [
+        m.mav.mission_item_int_encode(1, 1, i, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+                                      0, 1, 4, 0, 0, 0, lat0 + dy, lon0 + dx, 0, 1)
+        for i, (dx, dy) in enumerate([(-900, -900), (900, -900), (900, 900), (-900, 900)])
+    ]
+    assert upload_mission(m, fence, mission_type=1) == M.MAV_MISSION_ACCEPTED
+    rally = [m.mav.mission_item_int_encode(1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_RALLY_POINT, 0,
+                                           1, 0, 0, 0, 0, lat0 + 300, lon0, 10.0, 2)]
+    assert upload_mission(m, rally, mission_type=2) == M.MAV_MISSION_ACCEPTED
+    got = download_mission(m, 1)
+    assert [(i.command, i.x, i.y, i.mission_type) for i in got] == [(i.command, i.x, i.y, 1) for i in fence]
+    assert [(i.command, i.x, i.z) for i in download_mission(m, 2)] == [(M.MAV_CMD_NAV_RALLY_POINT, lat0 + 300, 10.0)]
+    # A waypoint is not a fence item; the vehicle says which parameter is wrong, keeps the old fence.
+    bad = [m.mav.mission_item_int_encode(1, 1, 0, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
+                                         lat0, lon0, 0, 1)]
+    assert upload_mission(m, bad, mission_type=1) == M.MAV_MISSION_UNSUPPORTED
+    assert len(download_mission(m, 1)) == 4
+    m.mav.mission_clear_all_send(1, 1, M.MAV_MISSION_TYPE_ALL)
+    assert wait(m, "MISSION_ACK", 3).type == M.MAV_MISSION_ACCEPTED
+    for mtype in (0, 1, 2):
+        m.mav.mission_request_list_send(1, 1, mtype)
+        assert wait(m, "MISSION_COUNT", 3, lambda c, t=mtype: c.mission_type == t).count == 0
+
+
+def test_listen_port_answers_whoever_sends(tmp_path):
+    from pymavlink import mavutil
+
+    from tests.vehicle_proc import VehicleProcess, free_udp_port
+
+    port = free_udp_port()
+    veh = VehicleProcess(tmp_path, [], extra=["--listen", f"127.0.0.1:{port}", "--out", "127.0.0.1:9"])
+    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190,
+                                   dialect="development")
+    try:
+        hb = None
+        end = time.monotonic() + 30
+        while hb is None and time.monotonic() < end:
+            m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            hb = wait(m, "HEARTBEAT", 1, lambda h: h.type == M.MAV_TYPE_QUADROTOR)
+        assert hb is not None
+        assert command(m, M.MAV_CMD_REQUEST_MESSAGE, [M.MAVLINK_MSG_ID_AUTOPILOT_VERSION]).result == 0
+    finally:
+        assert veh.stop() == 0
+        m.close()

@@ -241,7 +241,8 @@ class MissionService:
     def handle(self, link, peer, msg) -> None:
         t = msg.get_type()
         mtype = int(getattr(msg, "mission_type", 0))
-        if t not in ("MISSION_ACK", "MISSION_SET_CURRENT") and mtype not in TYPES:
+        clear_all = t == "MISSION_CLEAR_ALL" and mtype == M.MAV_MISSION_TYPE_ALL
+        if t not in ("MISSION_ACK", "MISSION_SET_CURRENT") and mtype not in TYPES and not clear_all:
             self._ack(link, peer, M.MAV_MISSION_UNSUPPORTED, mtype)
             return
         if t == "MISSION_REQUEST_LIST":

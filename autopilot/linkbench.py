@@ -1,0 +1,192 @@
+"""Benchmark of the real-time vehicle over MAVLink (not a timed test):
+
+* lateness of the 200 Hz loop at 1× with the default streams to two links, flying;
+* PARAM_SET → PARAM_VALUE round trip (wall time, loopback);
+* the largest speed-up the loop keeps up with, MAVLink on and default streams to two links.
+
+Each measurement starts ``python -m autopilot`` as a subprocess on free loopback ports, with
+two ground-side sockets that receive (and one that commands). Run:
+``python -m autopilot.linkbench [--json FILE] [--quick]``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import signal
+import socket
+import statistics
+
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil  # noqa: E402
+
+from .mavlink.dialect import mavlink as M  # noqa: E402
+
+
+class Drain(threading.Thread):
+    """A second ground station: a socket that receives everything and counts it."""
+
+    def __init__(self) -> None:
+        super().__init__(daemon=True)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.2)
+        self.port = self.sock.getsockname()[1]
+        self.count = 0
+        self.stop = False
+
+    def run(self) -> None:
+        while not self.stop:
+            try:
+                self.sock.recvfrom(65535)
+                self.count += 1
+            except TimeoutError:
+                pass
+            except OSError:
+                break
+
+
+def _start(speedup: float, workdir: str):
+    gcs = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255, source_component=190,
+                                     dialect="development")
+    gcs_port = gcs.port.getsockname()[1]
+    drain = Drain()
+    drain.start()
+    stats = os.path.join(workdir, f"stats-{speedup:g}.json")
+    cmd = [sys.executable, "-m", "autopilot", "--out", f"127.0.0.1:{gcs_port}", "--out", f"127.0.0.1:{drain.port}",
+           "--params", os.path.join(workdir, "params.json"), "--speedup", str(speedup), "--stats", stats,
+           "--log-level", "warning"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    if gcs.wait_heartbeat(timeout=60) is None:
+        proc.kill()
+        raise RuntimeError("the vehicle did not start")
+    return gcs, drain, proc, stats
+
+
+def _fly(gcs, timeout: float = 30.0) -> None:
+    """Arm and take off, so that the measurement is of a flying vehicle."""
+    gcs.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+    nan = float("nan")
+    gcs.mav.command_long_send(1, 1, M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, nan, nan, nan, nan)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        m = gcs.recv_match(type="EXTENDED_SYS_STATE", blocking=True, timeout=1)
+        if m is not None and m.landed_state == M.MAV_LANDED_STATE_IN_AIR:
+            return
+    raise RuntimeError("the vehicle did not take off")
+
+
+def _drain_gcs(gcs, seconds: float) -> int:
+    n = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        if gcs.recv_match(blocking=True, timeout=0.1) is not None:
+            n += 1
+    return n
+
+
+def _stop(gcs, drain, proc, stats_path) -> dict:
+    proc.send_signal(signal.SIGTERM)
+    proc.wait(30)
+    drain.stop = True
+    drain.join(2)
+    gcs.close()
+    with open(stats_path, encoding="utf-8") as f:
+        return json.load(f)
+
+
+def loop_lateness(seconds: float, workdir: str) -> dict:
+    gcs, drain, proc, stats = _start(1.0, workdir)
+    _fly(gcs)
+    received = _drain_gcs(gcs, seconds)
+    result = _stop(gcs, drain, proc, stats)
+    result["messages_per_s_link1"] = received / seconds
+    result["messages_per_s_link2"] = drain.count / (result["wall_s"] or 1)
+    return result
+
+
+def param_round_trip(n: int, workdir: str) -> dict:
+    gcs, drain, proc, stats = _start(1.0, workdir)
+    _fly(gcs)
+    times = []
+    for i in range(n):
+        value = 0.01 * (i % 50)
+        while gcs.recv_match(blocking=False) is not None:
+            pass
+        t0 = time.perf_counter()
+        gcs.mav.param_set_send(1, 1, b"SIM_WIND_D", value, M.MAV_PARAM_TYPE_REAL32)
+        while True:
+            m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=2)
+            if m is None:
+                break
+            if m.param_id == "SIM_WIND_D" and abs(m.param_value - value) < 1e-6:
+                times.append((time.perf_counter() - t0) * 1e3)
+                break
+    _stop(gcs, drain, proc, stats)
+    times.sort()
+    return {"n": len(times), "lost": n - len(times), "median_ms": statistics.median(times),
+            "p90_ms": times[int(0.9 * len(times)) - 1], "max_ms": times[-1]}
+
+
+def max_speedup(candidates, seconds: float, workdir: str) -> dict:
+    rows = []
+    for s in candidates:
+        gcs, drain, proc, stats = _start(s, workdir)
+        _fly(gcs, timeout=60)
+        _drain_gcs(gcs, seconds)
+        r = _stop(gcs, drain, proc, stats)
+        # Only the flying part counts: the stats cover the whole run, take-off included.
+        achieved = r["achieved_speedup"]
+        rows.append({"requested": s, "achieved": achieved, "slips": r["slips"],
+                     "keeps_up": achieved is not None and achieved >= 0.97 * s and r["slips"] == 0,
+                     "p99_lateness_ms": r["lateness_ms"]["p99"], "busy_fraction": r["busy_fraction"]})
+        print(f"  speed-up {s:6g}: achieved {achieved:7.1f}, slips {r['slips']}", file=sys.stderr)
+    kept = [r["requested"] for r in rows if r["keeps_up"]]
+    return {"rows": rows, "largest_kept_up": max(kept) if kept else None}
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m autopilot.linkbench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--json", metavar="FILE")
+    ap.add_argument("--quick", action="store_true", help="short runs (for a smoke check)")
+    args = ap.parse_args(argv)
+    secs = 5.0 if args.quick else 30.0
+    out = {}
+    with tempfile.TemporaryDirectory() as d:
+        print("loop lateness at 1x, default streams, two links ...", file=sys.stderr)
+        out["lateness_1x"] = loop_lateness(secs, d)
+        print("PARAM_SET round trip ...", file=sys.stderr)
+        out["param_round_trip"] = param_round_trip(50 if args.quick else 300, d)
+        print("largest speed-up ...", file=sys.stderr)
+        cands = [50, 150, 300] if args.quick else [50, 100, 150, 200, 300, 400, 600]
+        out["speedup"] = max_speedup(cands, 5.0 if args.quick else 10.0, d)
+    lat = out["lateness_1x"]["lateness_ms"]
+    rt = out["param_round_trip"]
+    print(f"loop lateness at 1x (ms): p50 {lat['p50']:.3f}  p99 {lat['p99']:.3f}  max {lat['max']:.2f}"
+          f"  (goal p99 < 2 ms); slips {out['lateness_1x']['slips']}")
+    print(f"telemetry: {out['lateness_1x']['messages_per_s_link1']:.0f} msg/s on link 1, "
+          f"{out['lateness_1x']['messages_per_s_link2']:.0f} msg/s on link 2")
+    print(f"PARAM_SET -> PARAM_VALUE (ms): median {rt['median_ms']:.2f}  p90 {rt['p90_ms']:.2f}  max {rt['max_ms']:.2f}"
+          f"  lost {rt['lost']}  (goal median < 10 ms)")
+    for r in out["speedup"]["rows"]:
+        print(f"speed-up {r['requested']:5g}x: achieved {r['achieved']:7.1f}x  slips {r['slips']}  "
+              f"busy {100 * (r['busy_fraction'] or 0):4.0f} %  {'keeps up' if r['keeps_up'] else 'falls behind'}")
+    print(f"largest speed-up kept up: {out['speedup']['largest_kept_up']}x (goal >= 150x)")
+    if args.json:
+        with open(args.json, "w", encoding="utf-8") as f:
+            json.dump(out, f, indent=1)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
+
+
