@@ -55,15 +55,30 @@ class Drain(threading.Thread):
 
 
 def _start(speedup: float, workdir: str):
-    gcs = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255, source_component=190,
-                                     dialect="development")
+    gcs = mavutil.mavlink_connection(
+        "udpin:127.0.0.1:0", source_system=255, source_component=190, dialect="development"
+    )
     gcs_port = gcs.port.getsockname()[1]
     drain = Drain()
     drain.start()
     stats = os.path.join(workdir, f"stats-{speedup:g}.json")
-    cmd = [sys.executable, "-m", "autopilot", "--out", f"127.0.0.1:{gcs_port}", "--out", f"127.0.0.1:{drain.port}",
-           "--params", os.path.join(workdir, "params.json"), "--speedup", str(speedup), "--stats", stats,
-           "--log-level", "warning"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "autopilot",
+        "--out",
+        f"127.0.0.1:{gcs_port}",
+        "--out",
+        f"127.0.0.1:{drain.port}",
+        "--params",
+        os.path.join(workdir, "params.json"),
+        "--speedup",
+        str(speedup),
+        "--stats",
+        stats,
+        "--log-level",
+        "warning",
+    ]
     proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     if gcs.wait_heartbeat(timeout=60) is None:
         proc.kill()
@@ -132,8 +147,13 @@ def param_round_trip(n: int, workdir: str) -> dict:
                 break
     _stop(gcs, drain, proc, stats)
     times.sort()
-    return {"n": len(times), "lost": n - len(times), "median_ms": statistics.median(times),
-            "p90_ms": times[int(0.9 * len(times)) - 1], "max_ms": times[-1]}
+    return {
+        "n": len(times),
+        "lost": n - len(times),
+        "median_ms": statistics.median(times),
+        "p90_ms": times[int(0.9 * len(times)) - 1],
+        "max_ms": times[-1],
+    }
 
 
 def max_speedup(candidates, seconds: float, workdir: str) -> dict:
@@ -145,9 +165,16 @@ def max_speedup(candidates, seconds: float, workdir: str) -> dict:
         r = _stop(gcs, drain, proc, stats)
         # Only the flying part counts: the stats cover the whole run, take-off included.
         achieved = r["achieved_speedup"]
-        rows.append({"requested": s, "achieved": achieved, "slips": r["slips"],
-                     "keeps_up": achieved is not None and achieved >= 0.97 * s and r["slips"] == 0,
-                     "p99_lateness_ms": r["lateness_ms"]["p99"], "busy_fraction": r["busy_fraction"]})
+        rows.append(
+            {
+                "requested": s,
+                "achieved": achieved,
+                "slips": r["slips"],
+                "keeps_up": achieved is not None and achieved >= 0.97 * s and r["slips"] == 0,
+                "p99_lateness_ms": r["lateness_ms"]["p99"],
+                "busy_fraction": r["busy_fraction"],
+            }
+        )
         print(f"  speed-up {s:6g}: achieved {achieved:7.1f}, slips {r['slips']}", file=sys.stderr)
     kept = [r["requested"] for r in rows if r["keeps_up"]]
     return {"rows": rows, "largest_kept_up": max(kept) if kept else None}
@@ -170,15 +197,23 @@ def main(argv=None) -> int:
         out["speedup"] = max_speedup(cands, 5.0 if args.quick else 10.0, d)
     lat = out["lateness_1x"]["lateness_ms"]
     rt = out["param_round_trip"]
-    print(f"loop lateness at 1x (ms): p50 {lat['p50']:.3f}  p99 {lat['p99']:.3f}  max {lat['max']:.2f}"
-          f"  (goal p99 < 2 ms); slips {out['lateness_1x']['slips']}")
-    print(f"telemetry: {out['lateness_1x']['messages_per_s_link1']:.0f} msg/s on link 1, "
-          f"{out['lateness_1x']['messages_per_s_link2']:.0f} msg/s on link 2")
-    print(f"PARAM_SET -> PARAM_VALUE (ms): median {rt['median_ms']:.2f}  p90 {rt['p90_ms']:.2f}  max {rt['max_ms']:.2f}"
-          f"  lost {rt['lost']}  (goal median < 10 ms)")
+    print(
+        f"loop lateness at 1x (ms): p50 {lat['p50']:.3f}  p99 {lat['p99']:.3f}  max {lat['max']:.2f}"
+        f"  (goal p99 < 2 ms); slips {out['lateness_1x']['slips']}"
+    )
+    print(
+        f"telemetry: {out['lateness_1x']['messages_per_s_link1']:.0f} msg/s on link 1, "
+        f"{out['lateness_1x']['messages_per_s_link2']:.0f} msg/s on link 2"
+    )
+    print(
+        f"PARAM_SET -> PARAM_VALUE (ms): median {rt['median_ms']:.2f}  p90 {rt['p90_ms']:.2f}  max {rt['max_ms']:.2f}"
+        f"  lost {rt['lost']}  (goal median < 10 ms)"
+    )
     for r in out["speedup"]["rows"]:
-        print(f"speed-up {r['requested']:5g}x: achieved {r['achieved']:7.1f}x  slips {r['slips']}  "
-              f"busy {100 * (r['busy_fraction'] or 0):4.0f} %  {'keeps up' if r['keeps_up'] else 'falls behind'}")
+        print(
+            f"speed-up {r['requested']:5g}x: achieved {r['achieved']:7.1f}x  slips {r['slips']}  "
+            f"busy {100 * (r['busy_fraction'] or 0):4.0f} %  {'keeps up' if r['keeps_up'] else 'falls behind'}"
+        )
     print(f"largest speed-up kept up: {out['speedup']['largest_kept_up']}x (goal >= 150x)")
     if args.json:
         with open(args.json, "w", encoding="utf-8") as f:
@@ -188,5 +223,3 @@ def main(argv=None) -> int:
 
 if __name__ == "__main__":
     sys.exit(main())
-
-

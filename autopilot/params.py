@@ -187,10 +187,22 @@ class ParamStore:
             for name, value in data.items():
                 staged[name] = check(name, value)
         except (OSError, ValueError) as exc:
-            self.load_message = f"parameter file {self.path} not used ({exc}); defaults kept, file left as it is"
-            return self.load_message
+            return self.reject(str(exc))
         self.values = staged
         self.load_message = f"loaded {len(data)} parameters from {self.path}"
+        return self.load_message
+
+    def reject(self, reason: str) -> str:
+        """The file cannot be used: keep it aside as ``<path>.rejected``, go on with defaults."""
+        self.values = {p.name: (int(p.default) if p.type == "int" else p.default) for p in TABLE}
+        kept = self.path + ".rejected"
+        try:
+            os.replace(self.path, kept)
+        except OSError:
+            kept = self.path
+        self.load_message = (
+            f"parameter file {self.path} not used ({reason}); defaults in use, the file is kept as {kept}"
+        )
         return self.load_message
 
     def save(self) -> None:

@@ -162,11 +162,16 @@ def run_vehicle(args) -> int:
     home = Home.parse(args.home) if args.home else Home()
     store = P.ParamStore(args.params or default_params_path(sysid))
     msg = store.load()
-    log.info(msg)
+    (log.warning if "not used" in msg else log.info)(msg)
     if args.speedup is not None:
         store.set("SIM_SPEEDUP", args.speedup)
     links = build_links(args, sysid)
-    vehicle = Vehicle(store, home, sysid)
+    try:
+        vehicle = Vehicle(store, home, sysid)
+    except ValueError as exc:  # the loaded values are in range but give a failing design
+        msg = store.reject(str(exc))
+        log.warning(msg)
+        vehicle = Vehicle(store, home, sysid)
     vehicle.core.warm_up()
     server = MavlinkServer(vehicle, links)
     runtime = Runtime(vehicle, server)

@@ -124,3 +124,10 @@ def test_pd_bad_gain_names_the_field(vehicle):
 def test_unknown_controller_name():
     with pytest.raises(ValueError, match="unknown controller 'mpc'"):
         make_controller("mpc")
+
+
+def test_a_non_stabilising_design_is_refused(vehicle):
+    with pytest.raises(ValueError, match="LQR design is not asymptotically stable"):
+        LQRController(vehicle, q=[0, 0, 1, 5, 5, 15, 4, 4, 4, 0.25, 0.25, 0.25])
+    with pytest.raises(ValueError, match="LQI design is not asymptotically stable"):
+        LQIController(vehicle, qi=[0, 300, 600, 300], q=[0, 5, 1, 5, 5, 15, 4, 4, 4, 0.25, 0.25, 0.25])

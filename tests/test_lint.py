@@ -24,3 +24,16 @@ def test_every_kernel_module_is_in_the_jit_cache_key():
     for path in list(ROOT.glob("autopilot/**/*.py")) + list(ROOT.glob("sim_bridge/**/*.py")):
         if "@jit" in path.read_text(encoding="utf-8"):
             assert path in listed, f"{path} defines kernels but is not in sim_bridge.jit.KERNEL_SOURCES"
+
+
+def test_parameter_page_is_current():
+    from autopilot.params import markdown_table
+
+    page = (ROOT / "docs" / "parameters.md").read_text(encoding="utf-8")
+    assert markdown_table() in page, "docs/parameters.md is stale: regenerate it with `python -m autopilot params`"
+
+
+def test_readme_names_the_interface_parameters():
+    readme = (ROOT / "README.md").read_text(encoding="utf-8")
+    for name in ("CTL_TYPE", "SIM_WIND_N", "SIM_WIND_E", "SIM_WIND_D", "SIM_SPEEDUP"):
+        assert name in readme

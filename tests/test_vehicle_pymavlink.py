@@ -346,20 +346,55 @@ def test_fence_and_rally_transfers_like_qgroundcontrol(vehicle):
         assert c is not None and c.count == 0
     lat0, lon0 = 473977420, 85455940
     fence = [
-        m.mav.mission_item_int_encode(1, 1, i, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
-                                      0, 1, 4, 0, 0, 0, lat0 + dy, lon0 + dx, 0, 1)
+        m.mav.mission_item_int_encode(
+            1,
+            1,
+            i,
+            M.MAV_FRAME_GLOBAL_INT,
+            M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION,
+            0,
+            1,
+            4,
+            0,
+            0,
+            0,
+            lat0 + dy,
+            lon0 + dx,
+            0,
+            1,
+        )
         for i, (dx, dy) in enumerate([(-900, -900), (900, -900), (900, 900), (-900, 900)])
     ]
     assert upload_mission(m, fence, mission_type=1) == M.MAV_MISSION_ACCEPTED
-    rally = [m.mav.mission_item_int_encode(1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_RALLY_POINT, 0,
-                                           1, 0, 0, 0, 0, lat0 + 300, lon0, 10.0, 2)]
+    rally = [
+        m.mav.mission_item_int_encode(
+            1,
+            1,
+            0,
+            M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+            M.MAV_CMD_NAV_RALLY_POINT,
+            0,
+            1,
+            0,
+            0,
+            0,
+            0,
+            lat0 + 300,
+            lon0,
+            10.0,
+            2,
+        )
+    ]
     assert upload_mission(m, rally, mission_type=2) == M.MAV_MISSION_ACCEPTED
     got = download_mission(m, 1)
     assert [(i.command, i.x, i.y, i.mission_type) for i in got] == [(i.command, i.x, i.y, 1) for i in fence]
     assert [(i.command, i.x, i.z) for i in download_mission(m, 2)] == [(M.MAV_CMD_NAV_RALLY_POINT, lat0 + 300, 10.0)]
     # A waypoint is not a fence item; the vehicle says which parameter is wrong, keeps the old fence.
-    bad = [m.mav.mission_item_int_encode(1, 1, 0, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0,
-                                         lat0, lon0, 0, 1)]
+    bad = [
+        m.mav.mission_item_int_encode(
+            1, 1, 0, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_NAV_WAYPOINT, 0, 1, 0, 0, 0, 0, lat0, lon0, 0, 1
+        )
+    ]
     assert upload_mission(m, bad, mission_type=1) == M.MAV_MISSION_UNSUPPORTED
     assert len(download_mission(m, 1)) == 4
     m.mav.mission_clear_all_send(1, 1, M.MAV_MISSION_TYPE_ALL)
@@ -376,8 +411,9 @@ def test_listen_port_answers_whoever_sends(tmp_path):
 
     port = free_udp_port()
     veh = VehicleProcess(tmp_path, [], extra=["--listen", f"127.0.0.1:{port}", "--out", "127.0.0.1:9"])
-    m = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190,
-                                   dialect="development")
+    m = mavutil.mavlink_connection(
+        f"udpout:127.0.0.1:{port}", source_system=255, source_component=190, dialect="development"
+    )
     try:
         hb = None
         end = time.monotonic() + 30
@@ -389,3 +425,27 @@ def test_listen_port_answers_whoever_sends(tmp_path):
     finally:
         assert veh.stop() == 0
         m.close()
+
+
+@pytest.mark.parametrize(
+    "content,why",
+    [
+        ("{not json", "Expecting"),
+        ('{"CTL_TYPE": 9}', "CTL_TYPE"),
+        ('{"LQR_Q_X": 0, "LQR_Q_Y": 0}', "not asymptotically stable"),
+    ],
+)
+def test_bad_parameter_file_falls_back_to_defaults_and_is_kept(tmp_path, content, why):
+    pf = tmp_path / "params.json"
+    pf.write_text(content)
+    gcs, veh = start(tmp_path, params_file=pf)
+    try:
+        gcs.m.mav.param_request_read_send(1, 1, b"CTL_TYPE", -1)
+        p = wait(gcs.m, "PARAM_VALUE", 3, lambda p: p.param_id == "CTL_TYPE")
+        assert struct.unpack("<i", struct.pack("<f", p.param_value))[0] == 2
+    finally:
+        assert veh.stop() == 0
+        gcs.close()
+    assert (tmp_path / "params.json.rejected").read_text() == content
+    assert why in veh.output()
+    assert json.loads(pf.read_text())["CTL_TYPE"] == 2  # a clean file was written at stop

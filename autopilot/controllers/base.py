@@ -84,3 +84,13 @@ def as_weight(value, size: int, field: str, definite: bool) -> np.ndarray:
     if not definite and eig.min() < -1e-12:
         raise ValueError(f"{field}={arr.tolist()}: must be positive semidefinite (smallest eigenvalue {eig.min():g})")
     return mat
+
+
+def check_stabilizing(eigs: np.ndarray, who: str, margin: float = 1e-6) -> None:
+    """Refuse a design whose closed loop is not asymptotically stable (e.g. a zero position weight)."""
+    worst = float(np.max(np.real(eigs)))
+    if worst > -margin:
+        raise ValueError(
+            f"{who} design is not asymptotically stable (largest closed-loop real part {worst:.3g}): "
+            "a weight that must be positive is zero"
+        )

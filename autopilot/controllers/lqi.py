@@ -20,7 +20,7 @@ from sim_bridge.jit import jit
 
 from ..linear_model import augmented_model
 from ..mathutil import clamp, wrap_pi
-from .base import KIND_LQI, Controller, as_weight
+from .base import KIND_LQI, Controller, as_weight, check_stabilizing
 from .lqr import DEFAULT_Q, G_ACC_FF, G_MASS, check_tilt, finish, outer_terms, pack_common, state_error
 
 DEFAULT_QI = (300.0, 300.0, 600.0, 300.0)
@@ -90,6 +90,7 @@ class LQIController(Controller):
         self.q_aug[12:, 12:] = self.qi
         self.a, self.b = augmented_model(vehicle)
         self.k, self.p, self.cl_eigs = ct.lqr(self.a, self.b, self.q_aug, self.r)
+        check_stabilizing(self.cl_eigs, "LQI")
         self.k_x, self.k_i = self.k[:, :12], self.k[:, 12:]
         self.accel_ff = bool(accel_ff)
         self.max_tilt = check_tilt(max_tilt)

@@ -27,7 +27,7 @@ from sim_bridge.jit import jit
 
 from ..linear_model import hover_model
 from ..mathutil import clamp, wrap_pi
-from .base import KIND_LQR, Controller, as_weight
+from .base import KIND_LQR, Controller, as_weight, check_stabilizing
 
 DEFAULT_Q = (5.0, 5.0, 1.0, 5.0, 5.0, 15.0, 4.0, 4.0, 4.0, 0.25, 0.25, 0.25)
 DEFAULT_R = (1.0, 1.0, 1.0, 1.0)
@@ -139,6 +139,7 @@ class LQRController(Controller):
         self.r = as_weight(r, 4, "LQR R", definite=True)
         self.a, self.b = hover_model(vehicle)
         self.k, self.p, self.cl_eigs = ct.lqr(self.a, self.b, self.q, self.r)
+        check_stabilizing(self.cl_eigs, "LQR")
         self.accel_ff = bool(accel_ff)
         self.max_tilt = check_tilt(max_tilt)
         self.gains = pack_common(vehicle, self.k, self.accel_ff, self.max_tilt, N_LQR_GAINS)
