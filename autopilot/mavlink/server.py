@@ -143,9 +143,19 @@ class MavlinkServer:
         if not ok:
             self.statustext("warning", f"Mode change denied: {reason}")
 
+    def _setpoint_time(self, msg) -> float:
+        """When the setpoint is meant for: its time_boot_ms if the sender stamped it with the
+        vehicle's clock (within COM_OF_LOSS_T of now), else its arrival. A stamped stream is
+        then extrapolated exactly, whatever the network latency."""
+        now = self.vehicle.core.t
+        stamp = msg.time_boot_ms / 1000.0
+        if stamp > 0 and abs(stamp - now) <= float(self.vehicle.params["COM_OF_LOSS_T"]):
+            return min(stamp, now)
+        return now
+
     def _setpoint_local(self, link, peer, msg) -> None:
         try:
-            sp = frames.setpoint_from_local_ned(msg, self.vehicle.core.t, self.vehicle.core.x)
+            sp = frames.setpoint_from_local_ned(msg, self._setpoint_time(msg), self.vehicle.core.x)
         except ValueError as exc:
             self.statustext("warning", f"Offboard setpoint rejected: {exc}")
             return
@@ -153,7 +163,7 @@ class MavlinkServer:
 
     def _setpoint_global(self, link, peer, msg) -> None:
         try:
-            sp = frames.setpoint_from_global_int(msg, self.vehicle.core.t, self.vehicle.home)
+            sp = frames.setpoint_from_global_int(msg, self._setpoint_time(msg), self.vehicle.home)
         except ValueError as exc:
             self.statustext("warning", f"Offboard setpoint rejected: {exc}")
             return
