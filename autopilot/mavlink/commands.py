@@ -67,6 +67,7 @@ class CommandService:
             c.MAV_CMD_GET_MESSAGE_INTERVAL: self.get_message_interval,
             c.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES: self.autopilot_capabilities,
             c.MAV_CMD_REQUEST_PROTOCOL_VERSION: self.protocol_version,
+            c.MAV_CMD_GET_HOME_POSITION: self.get_home_position,
             c.MAV_CMD_DO_SET_HOME: self.set_home,
             c.MAV_CMD_DO_FLIGHTTERMINATION: self.flight_termination,
             c.MAV_CMD_PREFLIGHT_STORAGE: self.preflight_storage,
@@ -226,6 +227,10 @@ class CommandService:
 
     def autopilot_capabilities(self, cmd, link, peer):
         self._then(self.server.autopilot_version())
+        return ACCEPTED
+
+    def get_home_position(self, cmd, link, peer):
+        self._then(*self.server.on_request(M.MAVLINK_MSG_ID_HOME_POSITION, 0.0, link))
         return ACCEPTED
 
     def protocol_version(self, cmd, link, peer):

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import logging
 import math
+import struct
 import time
 import traceback
 
@@ -42,11 +43,7 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
-REQUESTABLE_EXTRA = {
-    M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,
-    300,
-    M.MAVLINK_MSG_ID_AVAILABLE_MODES,
-}
+FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7  # MAVLink FTP opcode Nak, error UnknownCommand
 
 
 def _version_number() -> int:
@@ -80,6 +77,7 @@ class MavlinkServer:
             "SET_POSITION_TARGET_GLOBAL_INT": self._setpoint_global,
             "REQUEST_DATA_STREAM": self._request_data_stream,
             "TIMESYNC": self._timesync,
+            "FILE_TRANSFER_PROTOCOL": self._ftp,
         }
         for name in (
             "MISSION_REQUEST_LIST",
@@ -185,6 +183,17 @@ class MavlinkServer:
         if msg.tc1 == 0:
             now_ns = int(self.vehicle.core.t * 1e9)
             link.send_to(M.MAVLink_timesync_message(now_ns, msg.ts1), peer.addr)
+
+    def _ftp(self, link, peer, msg) -> None:
+        """No MAVLink FTP here: refuse every request at once, so that clients (MAVProxy,
+        QGroundControl) fall back to the parameter and mission protocols without waiting."""
+        req = bytes(msg.payload)
+        seq, session, opcode = int.from_bytes(req[0:2], "little"), req[2], req[3]
+        nak = struct.pack(
+            "<HBBBBBBIB", (seq + 1) & 0xFFFF, session, FTP_NAK, 1, opcode, 0, 0, 0, FTP_ERR_UNKNOWN_COMMAND
+        )
+        reply = M.MAVLink_file_transfer_protocol_message(0, peer.sysid, peer.compid, list(nak.ljust(251, b"\0")))
+        link.send_to(reply, peer.addr)
 
     # ---- send ------------------------------------------------------------------------------
     def send_due(self) -> None:
