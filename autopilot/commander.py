@@ -84,7 +84,7 @@ class Commander:
             return "takeoff"
         if self.mode is Mode.LAND or (self.mode is Mode.RTL and self.rtl_phase == "land"):
             return "landing"
-        if self.runner and self.runner.phase == "land":
+        if self.runner and (self.runner.phase == "land" or (self.runner.phase == "rtl" and self.rtl_phase == "land")):
             return "landing"
         return "in_air"
 
@@ -229,6 +229,9 @@ class Commander:
 
     def start_rtl(self, t):
         self.rtl_phase = ""
+        return self._rtl_motion(t)
+
+    def continue_rtl(self, t):
         return self._rtl_motion(t)
 
     def hold_here(self, t):

@@ -115,6 +115,8 @@ class MissionRunner:
             self.motion = self.ctx.start_land(t)
             self.phase = "land"
         elif self.phase in ("land", "rtl"):
+            if self.phase == "rtl" and self.motion.done(t) and self.ctx.rtl_phase in ("climb", "return"):
+                self.motion = self.ctx.continue_rtl(t)  # next leg: climb → return → land
             if self.ctx.landed_and_settled():
                 self.ctx.reached(item.seq)
                 self.index += 1

@@ -163,7 +163,7 @@ class CommandService:
             frame,
             v.home,
         )
-        yaw = frames.yaw_ned_to_enu(math.radians(cmd.p[3])) if math.isfinite(cmd.p[3]) else None
+        yaw = frames.yaw_ned_to_enu(cmd.p[3]) if math.isfinite(cmd.p[3]) else None  # rad, as PX4 and MAVSDK
         speed = cmd.p[0] if math.isfinite(cmd.p[0]) and cmd.p[0] > 0 else None
         return self._result(v.commander.reposition((x, y, z), yaw, speed))
 

@@ -27,6 +27,7 @@ MISSION_COMMANDS = {
     M.MAV_CMD_NAV_LAND: Nav.LAND,
     M.MAV_CMD_NAV_RETURN_TO_LAUNCH: Nav.RTL,
     M.MAV_CMD_NAV_LOITER_TIME: Nav.LOITER_TIME,
+    M.MAV_CMD_NAV_DELAY: Nav.LOITER_TIME,  # MAVSDK's loiter_time_s: hold where it is for param1 s
     M.MAV_CMD_DO_CHANGE_SPEED: Nav.CHANGE_SPEED,
 }
 FENCE_COMMANDS = {
@@ -163,7 +164,7 @@ def validate(item: Item, mission_type: int) -> int:
         return M.MAV_MISSION_INVALID_PARAM7
     if item.command == M.MAV_CMD_NAV_WAYPOINT and (math.isnan(item.x) or math.isnan(item.y)):
         return M.MAV_MISSION_INVALID_PARAM5_X if math.isnan(item.x) else M.MAV_MISSION_INVALID_PARAM6_Y
-    if item.command == M.MAV_CMD_NAV_LOITER_TIME and not (0 <= item.param1 <= 1e5):
+    if item.command in (M.MAV_CMD_NAV_LOITER_TIME, M.MAV_CMD_NAV_DELAY) and not (0 <= item.param1 <= 1e5):
         return M.MAV_MISSION_INVALID_PARAM1
     return M.MAV_MISSION_ACCEPTED
 
