@@ -370,11 +370,11 @@ class Commander:
             self.core.engage()
         elif self.core.motors_on:
             self.core.cut()
-        dt = self.core.dt
-        thrust_ratio = (
-            self.core.u[0] / (self.core.vehicle.mass * self.core.vehicle.gravity) if self.core.motors_on else 0.0
-        )
-        self.battery.update(dt, thrust_ratio, float(self.params["SIM_BAT_DRAIN"]))
+        # The battery feels the thrust the rotors give (after allocation), not what was asked for.
+        veh = self.core.vehicle
+        om = self.core.omega_sq
+        thrust = veh.k_f * (om[0] + om[1] + om[2] + om[3]) if self.core.motors_on else 0.0
+        self.battery.update(self.core.dt, thrust / (veh.mass * veh.gravity), float(self.params["SIM_BAT_DRAIN"]))
 
     def _auto_disarm(self) -> None:
         if not self.landed:

@@ -112,10 +112,14 @@ class Runtime:
                 now = time.monotonic()
                 if now > batch_end:
                     break
-            if stepped:
-                server.send_due()
-            server.poll()
-            server.pump()
+            try:
+                if stepped:
+                    server.send_due()
+                server.poll()
+                server.pump()
+            except Exception as exc:  # the loop outlives any one packet or stream
+                server.errors += 1
+                log.exception("MAVLink service error: %s", exc)
             if t_end is not None and core.t >= t_end:
                 break
             now = time.monotonic()

@@ -200,8 +200,13 @@ class MavlinkServer:
         t = self.vehicle.core.t
         for link in self.links:
             for mid in self.sched[link].due(t):
-                for m in BY_ID[mid].messages(self.vehicle):
-                    link.send(m)
+                try:
+                    for m in BY_ID[mid].messages(self.vehicle):
+                        link.send(m)
+                except Exception as exc:  # a stream that cannot be built must not stop the loop
+                    self.errors += 1
+                    if self.errors <= 10:
+                        log.warning("stream %s failed: %s\n%s", BY_ID[mid].name, exc, traceback.format_exc(limit=3))
 
     def broadcast(self, msg) -> None:
         for link in self.links:

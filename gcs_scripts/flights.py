@@ -1,0 +1,101 @@
+"""Flights the scripts share: fly a trajectory through offboard setpoints and measure it the
+way the offline benchmark does."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+
+from autopilot.metrics import path_distance
+from autopilot.scenarios import make_scenario
+from autopilot.trajectories import make_trajectory
+
+from .link import CONTROLLERS, ScriptError, VehicleLink
+
+
+def trajectory_by_name(name: str):
+    try:
+        return make_trajectory(name)
+    except ValueError as exc:
+        raise ScriptError(str(exc)) from None
+
+
+def ensure_flying(v: VehicleLink, alt: float) -> None:
+    """Arm and take off if on the ground."""
+    if v.pos is None:
+        v.wait_until(lambda: v.pos is not None, 5.0, "position telemetry")
+    if not v.armed or v.pos[2] < 0.3:
+        if v.custom_mode not in (0x30000, 0x3040000):  # land/return modes are not armable
+            v.set_mode("position")
+        v.arm()
+        v.takeoff(max(alt, 1.0))
+
+
+def fly(v: VehicleLink, traj, duration: float | None = None, rate: float = 50.0, events=None, quiet=False) -> dict:
+    """Fly ``traj`` from a settled hover at its start; return the samples and metrics."""
+    duration = traj.duration if duration is None else duration
+    ref0 = traj.sample(0.0)
+    ensure_flying(v, float(ref0[2]))
+    v.fly_to_start(ref0)
+    v.samples.clear()
+
+    def progress(tr, total):
+        if not quiet:
+            print(f"    t = {tr:5.1f} / {total:.0f} s", file=sys.stderr)
+
+    t0, t1 = v.stream(traj, duration, rate=rate, events=events, progress=progress)
+    v.pump(0.05)
+    s = np.array([row for row in v.samples if t0 <= row[0] <= t1])
+    if len(s) < 10:
+        raise ScriptError("too little position telemetry during the flight to measure it")
+    return {"t": s[:, 0] - t0, "p": s[:, 1:4], "t0": t0}
+
+
+def metrics(flight: dict, traj, t_transient: float, wind_window=None, recover_tol: float = 0.1) -> dict:
+    t, p = flight["t"], flight["p"]
+    e_path = path_distance(p, traj.path())
+    e_time = np.linalg.norm(p - traj.sample(t)[:, 0:3], axis=1)
+    post = t >= t_transient
+    out = {
+        "samples": int(len(t)),
+        "tracking_error": {
+            "mean": float(e_path.mean()),
+            "max": float(e_path.max()),
+            "post_transient_mean": float(e_path[post].mean()) if post.any() else None,
+        },
+        "time_error": {"mean": float(e_time.mean()), "max": float(e_time.max())},
+    }
+    if wind_window:
+        on, off = wind_window
+        during = (t >= on) & (t <= off)
+        last = (t >= off - 10) & (t <= off)
+        above = np.nonzero(during & (e_path >= recover_tol))[0]
+        rec = None
+        if during.any():
+            t_last = t[above[-1]] if above.size else on
+            if t_last < off - 0.05:
+                rec = float(t_last - on)
+        out["wind"] = {
+            "peak_tracking_error": float(e_path[during].max()),
+            "last10s_mean_tracking_error": float(e_path[last].mean()),
+            "recovery_s": rec,
+        }
+    return out
+
+
+def fly_scenario(v: VehicleLink, name: str, controller: str, rate: float = 50.0, quiet=False) -> dict:
+    """One cell of the paper's study over MAVLink: controller by parameter, wind by parameter."""
+    sc = make_scenario(name)
+    if controller not in CONTROLLERS:
+        raise ScriptError(f"unknown controller {controller!r}: one of {', '.join(CONTROLLERS)}")
+    v.set_wind(0.0, 0.0, 0.0)
+    v.set_param("CTL_TYPE", CONTROLLERS[controller])
+    events = []
+    if sc.wind_window is not None:
+        # The paper's force is in its z-up frame (x east, y north): NED north = y, east = x.
+        fx, fy, fz = sc.disturbance.vector
+        on, off = sc.wind_window
+        events = [(on, lambda: v.set_wind(fy, fx, -fz)), (off, lambda: v.set_wind(0.0, 0.0, 0.0))]
+    flight = fly(v, sc.trajectory, duration=sc.duration, rate=rate, events=events, quiet=quiet)
+    return metrics(flight, sc.trajectory, sc.t_transient, sc.wind_window)

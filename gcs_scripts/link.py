@@ -1,0 +1,435 @@
+"""What every ground-control script shares: a pymavlink connection to one vehicle, the
+vehicle's clock, bounded waits, commands and parameters that fail loudly, and the
+telemetry log (``.tlog`` + compact CSV).
+
+Everything here speaks standard MAVLink (PX4 mode encoding, offboard setpoints), so the
+scripts work against any vehicle that does; positions are converted from NED to the
+paper's z-up frame by :mod:`autopilot.mavlink.frames`, the project's one conversion.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import struct
+import sys
+import time
+
+os.environ.setdefault("MAVLINK20", "1")
+
+from pymavlink import mavutil  # noqa: E402
+
+from autopilot.mavlink import frames  # noqa: E402
+from autopilot.mavlink.dialect import mavlink as M  # noqa: E402
+
+DEFAULT_URL = "udpin:127.0.0.1:14550"
+NAN = float("nan")
+PX4_MODES = {  # name → (main, sub), PX4's custom_mode encoding
+    "position": (3, 0),
+    "hold": (4, 3),
+    "offboard": (6, 0),
+    "takeoff": (4, 2),
+    "mission": (4, 4),
+    "return": (4, 5),
+    "land": (4, 6),
+}
+CONTROLLERS = {"pd": 0, "lqr": 1, "lqi": 2}
+
+
+class ScriptError(RuntimeError):
+    """A failure the user must hear about: printed as one line, exit code 1."""
+
+
+def run_main(fn) -> None:
+    """Run a script's main: ScriptError and Ctrl-C become a message and a non-zero exit."""
+    try:
+        sys.exit(fn())
+    except ScriptError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        sys.exit(1)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        sys.exit(130)
+
+
+class VehicleLink:
+    """One vehicle over MAVLink. ``now()`` is the vehicle's simulation time (s)."""
+
+    def __init__(
+        self,
+        url: str = DEFAULT_URL,
+        timeout: float = 15.0,
+        target_system: int | None = None,
+        log_dir: str | None = None,
+        name: str = "flight",
+    ) -> None:
+        self.url = url
+        try:
+            self.m = mavutil.mavlink_connection(
+                url, source_system=255, source_component=190, dialect="development", autoreconnect=False
+            )
+        except Exception as exc:  # bad host, port in use, ...
+            raise ScriptError(f"cannot open {url!r}: {exc}") from None
+        self.tlog = None
+        self.csv = None
+        self._csv_file = None
+        if log_dir:
+            os.makedirs(log_dir, exist_ok=True)
+            stamp = time.strftime("%Y%m%d-%H%M%S")
+            self.tlog_path = os.path.join(log_dir, f"{name}-{stamp}.tlog")
+            self.csv_path = os.path.join(log_dir, f"{name}-{stamp}.csv")
+            self.m.setup_logfile(self.tlog_path, mode="wb")
+            self._csv_file = open(self.csv_path, "w", newline="")  # noqa: SIM115
+            self.csv = csv.writer(self._csv_file)
+            self.csv.writerow(
+                [
+                    "t",
+                    "x",
+                    "y",
+                    "z",
+                    "ref_x",
+                    "ref_y",
+                    "ref_z",
+                    "roll",
+                    "pitch",
+                    "yaw",
+                    "controller",
+                    "wind_n",
+                    "wind_e",
+                    "wind_d",
+                    "trk_err",
+                ]
+            )
+        self.target = target_system
+        self.t_vehicle = 0.0  # last time_boot_ms seen, s
+        self.t_wall = time.monotonic()
+        self.speedup = 1.0
+        self.pos = None  # flight-core frame (x east, y north, z up)
+        self.vel = None
+        self.att = (0.0, 0.0, 0.0)
+        self.armed = False
+        self.custom_mode = None
+        self.landed_state = None
+        self.values: dict[str, float] = {}
+        self.texts: list[str] = []
+        self.ref = (NAN, NAN, NAN)  # what the script is flying, for the CSV
+        self.samples: list[tuple] = []  # (t, x, y, z) of every LOCAL_POSITION_NED
+        self._wait_heartbeat(timeout)
+        sp = self.get_param("SIM_SPEEDUP", required=False)
+        if sp:
+            self.speedup = float(sp)
+
+    # ---- connection ---------------------------------------------------------------------
+    def _wait_heartbeat(self, timeout: float) -> None:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self._gcs_heartbeat()
+            msg = self.m.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
+            if msg is None or msg.type == M.MAV_TYPE_GCS:
+                continue
+            sysid = msg.get_srcSystem()
+            if self.target is None or sysid == self.target:
+                self.target = sysid
+                self.m.target_system, self.m.target_component = sysid, 1
+                self._on(msg)
+                return
+        raise ScriptError(
+            f"no vehicle heartbeat on {self.url} within {timeout:g} s "
+            "(is `python -m autopilot` running, and is this the right port?)"
+        )
+
+    _last_hb = 0.0
+
+    def _gcs_heartbeat(self) -> None:
+        now = time.monotonic()
+        if now - self._last_hb >= 1.0:
+            self.m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            self._last_hb = now
+
+    def close(self) -> None:
+        if self._csv_file:
+            self._csv_file.close()
+        self.m.close()
+
+    # ---- time and state -----------------------------------------------------------------
+    def now(self) -> float:
+        """The vehicle's simulation time, s: its last timestamp plus the wall time since, × speed-up."""
+        return self.t_vehicle + (time.monotonic() - self.t_wall) * self.speedup
+
+    def _on(self, msg) -> None:
+        if msg.get_srcSystem() != self.target:
+            return
+        t = msg.get_type()
+        if hasattr(msg, "time_boot_ms") and t in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"):
+            tb = msg.time_boot_ms / 1000.0
+            if tb >= self.t_vehicle:
+                self.t_vehicle, self.t_wall = tb, time.monotonic()
+        if t == "LOCAL_POSITION_NED":
+            self.pos = frames.ned_to_enu(msg.x, msg.y, msg.z)
+            self.vel = frames.ned_to_enu(msg.vx, msg.vy, msg.vz)
+            tb = msg.time_boot_ms / 1000.0
+            self.samples.append((tb, *self.pos))
+            if self.csv:
+                v = self.values
+                self.csv.writerow(
+                    [
+                        f"{tb:.3f}",
+                        *(f"{c:.4f}" for c in self.pos),
+                        *(f"{c:.4f}" for c in self.ref),
+                        *(f"{a:.4f}" for a in self.att),
+                        int(v.get("CTL_TYPE", -1)),
+                        v.get("WIND_N", 0.0),
+                        v.get("WIND_E", 0.0),
+                        v.get("WIND_D", 0.0),
+                        f"{v.get('TRK_ERR', 0.0):.4f}",
+                    ]
+                )
+        elif t == "ATTITUDE":
+            self.att = (msg.roll, msg.pitch, msg.yaw)
+        elif t == "HEARTBEAT" and msg.type != M.MAV_TYPE_GCS:
+            self.armed = bool(msg.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+            self.custom_mode = msg.custom_mode
+        elif t == "EXTENDED_SYS_STATE":
+            self.landed_state = msg.landed_state
+        elif t == "NAMED_VALUE_FLOAT":
+            self.values[msg.name] = msg.value
+        elif t == "STATUSTEXT":
+            self.texts.append(msg.text)
+
+    def pump(self, timeout: float = 0.0):
+        """Read what has arrived (waiting up to ``timeout`` s wall for the first message)."""
+        self._gcs_heartbeat()
+        last = None
+        msg = self.m.recv_match(blocking=timeout > 0, timeout=timeout if timeout > 0 else None)
+        while msg is not None:
+            if msg.get_type() != "BAD_DATA":
+                self._on(msg)
+                last = msg
+            msg = self.m.recv_match(blocking=False)
+        return last
+
+    def recv(self, types, timeout: float, cond=None):
+        """The next message of ``types`` meeting ``cond`` within ``timeout`` s wall, else None."""
+        end = time.monotonic() + timeout
+        types = [types] if isinstance(types, str) else list(types)
+        while time.monotonic() < end:
+            self._gcs_heartbeat()
+            msg = self.m.recv_match(blocking=True, timeout=min(0.2, max(0.001, end - time.monotonic())))
+            if msg is None or msg.get_type() == "BAD_DATA":
+                continue
+            self._on(msg)
+            if msg.get_type() in types and msg.get_srcSystem() == self.target and (cond is None or cond(msg)):
+                return msg
+        return None
+
+    def wait_until(self, pred, sim_timeout: float, what: str, wall_cap: float | None = None) -> None:
+        """Wait until ``pred()`` (checked as telemetry arrives), at most ``sim_timeout`` s of vehicle time."""
+        t_end = self.now() + sim_timeout
+        wall_end = time.monotonic() + (wall_cap if wall_cap is not None else sim_timeout / max(self.speedup, 0.1) + 10)
+        while not pred():
+            if self.now() > t_end or time.monotonic() > wall_end:
+                raise ScriptError(f"timed out after {sim_timeout:g} s (vehicle time) waiting for {what}")
+            self.pump(0.05)
+
+    # ---- commands, modes, parameters -----------------------------------------------------
+    def command(self, cmd: int, params=(), what: str = "", timeout: float = 3.0, tries: int = 3) -> None:
+        p = list(params) + [0.0] * (7 - len(params))
+        for _ in range(tries):
+            self.m.mav.command_long_send(self.target, 1, cmd, 0, *p)
+            ack = self.recv("COMMAND_ACK", timeout, lambda a: a.command == cmd)
+            if ack is None:
+                continue
+            if ack.result == M.MAV_RESULT_ACCEPTED:
+                return
+            reason = self._recent_text()
+            raise ScriptError(
+                f"{what or cmd} refused by the vehicle ({_result_name(ack.result)}){': ' + reason if reason else ''}"
+            )
+        raise ScriptError(f"{what or cmd}: no COMMAND_ACK after {tries} tries")
+
+    def _recent_text(self) -> str:
+        self.pump(0.2)
+        return "; ".join(self.texts[-3:])
+
+    def set_mode(self, name: str) -> None:
+        if name not in PX4_MODES:
+            raise ScriptError(f"unknown mode {name!r}: one of {', '.join(PX4_MODES)}")
+        main, sub = PX4_MODES[name]
+        self.command(M.MAV_CMD_DO_SET_MODE, [M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub], f"mode {name}")
+        want = (sub << 24) | (main << 16)
+        self.wait_until(lambda: self.custom_mode == want, 5.0, f"the vehicle to report mode {name}")
+
+    def arm(self) -> None:
+        self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, [1], "arming")
+        self.wait_until(lambda: self.armed, 3.0, "the vehicle to report armed")
+
+    def takeoff(self, alt: float) -> None:
+        """Take off to ``alt`` m above home (vehicle's NAV_TAKEOFF takes AMSL; read home)."""
+        home = self.home_alt()
+        self.command(M.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, NAN, NAN, NAN, home + alt], "takeoff")
+        self.wait_until(lambda: self.pos is not None and abs(self.pos[2] - alt) < 0.15, 60.0, f"take-off to {alt:g} m")
+
+    def home_alt(self) -> float:
+        self.command(M.MAV_CMD_REQUEST_MESSAGE, [M.MAVLINK_MSG_ID_HOME_POSITION], "home position request")
+        h = self.recv("HOME_POSITION", 3.0)
+        if h is None:
+            raise ScriptError("the vehicle sent no HOME_POSITION")
+        return h.altitude / 1000.0
+
+    def land(self) -> None:
+        self.set_mode("land")
+        self.wait_until(lambda: not self.armed, 120.0, "landing and disarm")
+
+    def get_param(self, name: str, required: bool = True, timeout: float = 2.0, tries: int = 3):
+        for _ in range(tries):
+            self.m.mav.param_request_read_send(self.target, 1, name.encode(), -1)
+            msg = self.recv(["PARAM_VALUE", "PARAM_ERROR"], timeout, lambda p: p.param_id == name)
+            if msg is None:
+                continue
+            if msg.get_type() == "PARAM_ERROR":
+                break
+            return _decode(msg)
+        if required:
+            raise ScriptError(f"the vehicle has no parameter {name!r}")
+        return None
+
+    def set_param(self, name: str, value, is_int: bool | None = None, tries: int = 3):
+        """Set and verify; raises ScriptError if the vehicle refuses or has no such parameter."""
+        if is_int is None:
+            is_int = isinstance(value, int) and not isinstance(value, bool)
+        if is_int:
+            wire, ptype = struct.unpack("<f", struct.pack("<i", int(value)))[0], M.MAV_PARAM_TYPE_INT32
+        else:
+            wire, ptype = float(value), M.MAV_PARAM_TYPE_REAL32
+        for _ in range(tries):
+            self.m.mav.param_set_send(self.target, 1, name.encode(), wire, ptype)
+            msg = self.recv(["PARAM_VALUE", "PARAM_ERROR"], 2.0, lambda p: p.param_id == name)
+            if msg is None:
+                continue
+            if msg.get_type() == "PARAM_ERROR":
+                raise ScriptError(f"the vehicle has no parameter {name!r}")
+            got = _decode(msg)
+            if (got == int(value)) if is_int else math.isclose(got, float(value), rel_tol=1e-6, abs_tol=1e-6):
+                if name == "SIM_SPEEDUP":
+                    self.speedup = float(got)
+                return got
+            raise ScriptError(f"{name}={value!r} refused by the vehicle (still {got!r}): {self._recent_text()}")
+        raise ScriptError(f"no PARAM_VALUE echo for {name} after {tries} tries")
+
+    def set_wind(self, north: float, east: float, down: float = 0.0) -> None:
+        for name, v in (("SIM_WIND_N", north), ("SIM_WIND_E", east), ("SIM_WIND_D", down)):
+            self.set_param(name, float(v))
+
+    # ---- offboard ---------------------------------------------------------------------------
+    def send_setpoint(self, ref, t_stamp: float | None = None) -> None:
+        """One SET_POSITION_TARGET_LOCAL_NED from a reference row (flight-core frame, layout of
+        autopilot.reference): position, velocity, acceleration, yaw and yaw rate."""
+        n, e, d = frames.enu_to_ned(ref[0], ref[1], ref[2])
+        vn, ve, vd = frames.enu_to_ned(ref[3], ref[4], ref[5])
+        an, ae, ad = frames.enu_to_ned(ref[6], ref[7], ref[8])
+        yaw = frames.yaw_enu_to_ned(ref[9])
+        tb = int(round((self.now() if t_stamp is None else t_stamp) * 1000)) & 0xFFFFFFFF
+        self.ref = (float(ref[0]), float(ref[1]), float(ref[2]))
+        self.m.mav.set_position_target_local_ned_send(
+            tb, self.target, 1, M.MAV_FRAME_LOCAL_NED, 0, n, e, d, vn, ve, vd, an, ae, ad, yaw, -ref[10]
+        )
+
+    def fly_to_start(
+        self, ref0, speed: float = 1.5, settle: float = 3.0, tol: float = 0.03, timeout: float = 90.0
+    ) -> None:
+        """Offboard along a straight line to the trajectory's first point (``speed`` m/s), then
+        hold there until the vehicle has been still within ``tol`` m for ``settle`` s."""
+        from autopilot.motion import LineMove
+
+        if self.pos is None:
+            self.wait_until(lambda: self.pos is not None, 5.0, "position telemetry")
+        yaw_now = frames.yaw_ned_to_enu(self.att[2])
+        move = LineMove(self.pos, ref0[0:3], speed, 1.0, self.now(), yaw_now, float(ref0[9]))
+        ref = [0.0] * 11
+        move.fill(self.now(), ref)
+        for _ in range(5):
+            self.send_setpoint(ref)
+            self.pump(0.02)
+        if self.custom_mode != (6 << 16):
+            self.set_mode("offboard")
+        move = LineMove(self.pos, ref0[0:3], speed, 1.0, self.now(), yaw_now, float(ref0[9]))
+        t_ok = None
+        t_end = self.now() + timeout + move.duration
+        period = 0.02
+        t_next = self.now()
+        while True:
+            if self.now() >= t_next:
+                move.fill(self.now(), ref)
+                self.send_setpoint(ref)
+                t_next += period
+            self.pump(min(0.005, period / max(self.speedup, 1.0)))
+            if self.pos is not None and move.done(self.now()):
+                err = math.dist(self.pos, ref0[0:3])
+                speed_now = math.sqrt(sum(v * v for v in self.vel))
+                if err < tol and speed_now < 0.02:
+                    t_ok = t_ok or self.now()
+                    if self.now() - t_ok >= settle:
+                        return
+                else:
+                    t_ok = None
+            if self.now() > t_end:
+                raise ScriptError(f"the vehicle did not settle at the start point within {timeout:g} s")
+
+    def stream(self, traj, duration: float, rate: float = 50.0, events=None, progress=None) -> tuple[float, float]:
+        """Stream ``traj`` (an autopilot.trajectories object) for ``duration`` s of vehicle time
+        at ``rate`` Hz of vehicle time. ``events``: [(t, fn)] run when the trajectory time
+        passes t. Returns (t_start, t_end) in vehicle time."""
+        events = sorted(events or [], key=lambda e: e[0])
+        period = 1.0 / rate
+        t0 = self.now()
+        k = 0
+        next_progress = 0.0
+        while True:
+            tr = k * period
+            if tr > duration:
+                break
+            # Wait (on telemetry) until the vehicle's clock reaches this setpoint's time.
+            while self.now() < t0 + tr:
+                self.pump(min(0.005, max(0.0005, (t0 + tr - self.now()) / max(self.speedup, 0.1))))
+            while events and events[0][0] <= tr:
+                events.pop(0)[1]()
+            self.send_setpoint(traj.sample(tr), t_stamp=t0 + tr)
+            if progress and tr >= next_progress:
+                progress(tr, duration)
+                next_progress += 5.0
+            k += 1
+        return t0, t0 + duration
+
+
+def _decode(msg):
+    if msg.param_type in (
+        M.MAV_PARAM_TYPE_INT32,
+        M.MAV_PARAM_TYPE_UINT32,
+        M.MAV_PARAM_TYPE_INT16,
+        M.MAV_PARAM_TYPE_UINT16,
+        M.MAV_PARAM_TYPE_INT8,
+        M.MAV_PARAM_TYPE_UINT8,
+    ):
+        return struct.unpack("<i", struct.pack("<f", msg.param_value))[0]
+    return float(msg.param_value)
+
+
+def _result_name(code: int) -> str:
+    entry = M.enums["MAV_RESULT"].get(code)
+    return entry.name if entry else str(code)
+
+
+def add_url_argument(parser, default: str = DEFAULT_URL) -> None:
+    parser.add_argument(
+        "--url",
+        default=default,
+        help=f"pymavlink connection URL of the vehicle (default {default}: the vehicle's ground-station port)",
+    )
+    parser.add_argument(
+        "--connect-timeout",
+        type=float,
+        default=15.0,
+        metavar="S",
+        help="give up if no vehicle heartbeat arrives within S s (default 15)",
+    )
