@@ -79,7 +79,10 @@ class VehicleLink:
             stamp = time.strftime("%Y%m%d-%H%M%S")
             self.tlog_path = os.path.join(log_dir, f"{name}-{stamp}.tlog")
             self.csv_path = os.path.join(log_dir, f"{name}-{stamp}.csv")
-            self.m.setup_logfile(self.tlog_path, mode="wb")
+            # pymavlink's UDP receive path bypasses its own logfile, so the .tlog is written here:
+            # every message received and sent, each after a big-endian µs timestamp (the tlog format).
+            self.tlog = open(self.tlog_path, "wb")  # noqa: SIM115
+            self.m.mav.set_send_callback(self._log)
             self._csv_file = open(self.csv_path, "w", newline="")  # noqa: SIM115
             self.csv = csv.writer(self._csv_file)
             self.csv.writerow(
@@ -150,6 +153,9 @@ class VehicleLink:
     def close(self) -> None:
         if self._csv_file:
             self._csv_file.close()
+        if self.tlog is not None:
+            self.tlog.close()
+            self.tlog = None
         self.m.close()
 
     # ---- time and state -----------------------------------------------------------------
@@ -157,8 +163,17 @@ class VehicleLink:
         """The vehicle's simulation time, s: its last timestamp plus the wall time since, × speed-up."""
         return self.t_vehicle + (time.monotonic() - self.t_wall) * self.speedup
 
+    foreign = 0  # messages on this link from a system other than the target (crosstalk)
+
+    def _log(self, msg, *args) -> None:
+        if self.tlog is not None:
+            self.tlog.write(struct.pack(">Q", int(time.time() * 1e6) & ~3) + msg.get_msgbuf())
+
     def _on(self, msg) -> None:
+        self._log(msg)
         if msg.get_srcSystem() != self.target:
+            if msg.get_srcSystem() != 255 and msg.get_type() != "BAD_DATA":
+                self.foreign += 1
             return
         t = msg.get_type()
         if hasattr(msg, "time_boot_ms") and t in ("ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT"):
@@ -433,3 +448,61 @@ def add_url_argument(parser, default: str = DEFAULT_URL) -> None:
         metavar="S",
         help="give up if no vehicle heartbeat arrives within S s (default 15)",
     )
+
+
+# ---- the mission protocol, from the ground side ------------------------------------------
+def mission_item(
+    seq: int,
+    command: int,
+    lat: float = 0.0,
+    lon: float = 0.0,
+    alt: float = 0.0,
+    params=(0.0, 0.0, 0.0, NAN),
+    frame: int = M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    mission_type: int = 0,
+):
+    p = list(params) + [0.0] * (4 - len(params))
+    return M.MAVLink_mission_item_int_message(
+        0, 0, seq, frame, command, 0, 1, *p, int(round(lat * 1e7)), int(round(lon * 1e7)), float(alt), mission_type
+    )
+
+
+def upload_mission(v: VehicleLink, items, mission_type: int = 0, timeout: float = 10.0) -> None:
+    """MISSION_COUNT → answer each MISSION_REQUEST(_INT) → MISSION_ACK; raises ScriptError if refused."""
+    for it in items:
+        it.target_system, it.target_component = v.target, 1
+    v.m.mav.mission_count_send(v.target, 1, len(items), mission_type)
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        msg = v.recv(["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 1.5)
+        if msg is None:
+            v.m.mav.mission_count_send(v.target, 1, len(items), mission_type)
+            continue
+        if msg.get_type() == "MISSION_ACK":
+            if msg.type != M.MAV_MISSION_ACCEPTED:
+                name = M.enums["MAV_MISSION_RESULT"][msg.type].name
+                raise ScriptError(f"mission upload refused: {name}; {v._recent_text()}")
+            return
+        if not 0 <= msg.seq < len(items):
+            raise ScriptError(f"the vehicle asked for item {msg.seq} of {len(items)}")
+        v.m.mav.send(items[msg.seq])
+    raise ScriptError("mission upload timed out")
+
+
+def download_mission(v: VehicleLink, mission_type: int = 0, timeout: float = 3.0) -> list:
+    v.m.mav.mission_request_list_send(v.target, 1, mission_type)
+    count = v.recv("MISSION_COUNT", timeout)
+    if count is None:
+        raise ScriptError("no MISSION_COUNT from the vehicle")
+    items = []
+    for seq in range(count.count):
+        for _ in range(3):
+            v.m.mav.mission_request_int_send(v.target, 1, seq, mission_type)
+            it = v.recv("MISSION_ITEM_INT", timeout, lambda i, s=seq: i.seq == s)
+            if it is not None:
+                items.append(it)
+                break
+        else:
+            raise ScriptError(f"no MISSION_ITEM_INT {seq} from the vehicle")
+    v.m.mav.mission_ack_send(v.target, 1, M.MAV_MISSION_ACCEPTED, mission_type)
+    return items
