@@ -50,7 +50,7 @@ class SetpointFollower(Motion):
                 out[i] = 0.0
             out[9], out[10] = self.anchor_yaw, 0.0
         else:
-            tau = min(max(t - sp.t, 0.0), self.horizon)
+            tau = min(max(t - sp.t, -self.horizon), self.horizon)  # < 0 for a setpoint stamped ahead
             for i in range(3):
                 v = sp.vel[i] or 0.0
                 a = sp.acc[i] or 0.0

@@ -46,12 +46,16 @@ def main(argv=None) -> int:
     try:
         if args.speedup:
             v.set_param("SIM_SPEEDUP", float(args.speedup))
+        cells = [(s, c) for s in scenarios for c in controllers]
+        # The offline numbers first: computing them between flights would leave the vehicle
+        # without setpoints (it would hold, as it should).
+        offline = {cell: run_cell(*cell).metrics for cell in cells}
         ensure_flying(v, 2.0)
-        n = len(scenarios) * len(controllers)
-        for i, (sc, ctl) in enumerate([(s, c) for s in scenarios for c in controllers], start=1):
+        n = len(cells)
+        for i, (sc, ctl) in enumerate(cells, start=1):
             print(f"[{i}/{n}] {sc} / {ctl} ...", file=sys.stderr)
             m = fly_scenario(v, sc, ctl, rate=args.rate, quiet=True)
-            off = run_cell(sc, ctl).metrics
+            off = offline[(sc, ctl)]
             rows.append(
                 {"scenario": sc, "controller": ctl, "mavlink": m, "offline": off, "paper": PAPER.get((sc, ctl))}
             )

@@ -35,6 +35,7 @@ PX4_MODES = {  # name → (main, sub), PX4's custom_mode encoding
     "land": (4, 6),
 }
 CONTROLLERS = {"pd": 0, "lqr": 1, "lqi": 2}
+OFFBOARD = 6 << 16  # PX4 custom_mode of OFFBOARD
 
 
 class ScriptError(RuntimeError):
@@ -351,7 +352,7 @@ class VehicleLink:
         )
 
     def fly_to_start(
-        self, ref0, speed: float = 1.5, settle: float = 3.0, tol: float = 0.03, timeout: float = 90.0
+        self, ref0, speed: float = 1.5, settle: float = 3.0, tol: float = 0.01, timeout: float = 90.0
     ) -> None:
         """Offboard along a straight line to the trajectory's first point (``speed`` m/s), then
         hold there until the vehicle has been still within ``tol`` m for ``settle`` s."""
@@ -366,9 +367,8 @@ class VehicleLink:
         for _ in range(5):
             self.send_setpoint(ref)
             self.pump(0.02)
-        if self.custom_mode != (6 << 16):
-            self.set_mode("offboard")
         move = LineMove(self.pos, ref0[0:3], speed, 1.0, self.now(), yaw_now, float(ref0[9]))
+        t_stream = self.now()
         t_ok = None
         t_end = self.now() + timeout + move.duration
         period = 0.02
@@ -379,10 +379,13 @@ class VehicleLink:
                 self.send_setpoint(ref)
                 t_next += period
             self.pump(min(0.005, period / max(self.speedup, 1.0)))
+            if self.custom_mode != OFFBOARD and self.now() - t_stream > 0.3:
+                # Not (or no longer) in offboard: the stream is running, so switch now.
+                self.set_mode("offboard")
             if self.pos is not None and move.done(self.now()):
                 err = math.dist(self.pos, ref0[0:3])
                 speed_now = math.sqrt(sum(v * v for v in self.vel))
-                if err < tol and speed_now < 0.02:
+                if err < tol and speed_now < 0.01:
                     t_ok = t_ok or self.now()
                     if self.now() - t_ok >= settle:
                         return
@@ -397,7 +400,7 @@ class VehicleLink:
         passes t. Returns (t_start, t_end) in vehicle time."""
         events = sorted(events or [], key=lambda e: e[0])
         period = 1.0 / rate
-        t0 = self.now()
+        t0 = math.ceil(self.now() / 0.005) * 0.005  # on the vehicle's 5 ms step grid
         k = 0
         next_progress = 0.0
         while True:
@@ -407,6 +410,11 @@ class VehicleLink:
             # Wait (on telemetry) until the vehicle's clock reaches this setpoint's time.
             while self.now() < t0 + tr:
                 self.pump(min(0.005, max(0.0005, (t0 + tr - self.now()) / max(self.speedup, 0.1))))
+            if self.custom_mode != OFFBOARD:
+                raise ScriptError(
+                    f"the vehicle left offboard mode at t = {tr:.2f} s of the trajectory: "
+                    f"{self._recent_text() or 'no reason given'}"
+                )
             while events and events[0][0] <= tr:
                 events.pop(0)[1]()
             self.send_setpoint(traj.sample(tr), t_stamp=t0 + tr)

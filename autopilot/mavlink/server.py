@@ -148,7 +148,7 @@ class MavlinkServer:
         now = self.vehicle.core.t
         stamp = msg.time_boot_ms / 1000.0
         if stamp > 0 and abs(stamp - now) <= float(self.vehicle.params["COM_OF_LOSS_T"]):
-            return min(stamp, now)
+            return stamp  # a little ahead is fine too: the reference is extrapolated back to now
         return now
 
     def _setpoint_local(self, link, peer, msg) -> None:
