@@ -119,6 +119,7 @@ class VehicleLink:
         self.texts: list[str] = []
         self.ref = (NAN, NAN, NAN)  # what the script is flying, for the CSV
         self.samples: list[tuple] = []  # (t, x, y, z) of every LOCAL_POSITION_NED
+        self.pending: dict[str, float] = {}  # parameter sets sent without waiting, not yet echoed
         self._wait_heartbeat(timeout)
         sp = self.get_param("SIM_SPEEDUP", required=False)
         if sp:
@@ -212,6 +213,11 @@ class VehicleLink:
             self.values[msg.name] = msg.value
         elif t == "STATUSTEXT":
             self.texts.append(msg.text)
+        elif t == "PARAM_VALUE" and msg.param_id in self.pending:
+            want = self.pending[msg.param_id]
+            got = _decode(msg)
+            if math.isclose(float(got), float(want), rel_tol=1e-6, abs_tol=1e-6):
+                del self.pending[msg.param_id]
 
     def pump(self, timeout: float = 0.0):
         """Read what has arrived (waiting up to ``timeout`` s wall for the first message)."""
@@ -239,12 +245,17 @@ class VehicleLink:
                 return msg
         return None
 
-    def wait_until(self, pred, sim_timeout: float, what: str, wall_cap: float | None = None) -> None:
-        """Wait until ``pred()`` (checked as telemetry arrives), at most ``sim_timeout`` s of vehicle time."""
+    def wait_until(self, pred, sim_timeout: float, what: str, wall_cap: float | None = None,
+                   wall_floor: float = 3.0) -> None:
+        """Wait until ``pred()`` (checked as telemetry arrives), for ``sim_timeout`` s of vehicle
+        time; never less than ``wall_floor`` s of wall time (a busy machine or a fast speed-up
+        must not turn a reply that is merely late into a failure), never more than ``wall_cap``."""
         t_end = self.now() + sim_timeout
-        wall_end = time.monotonic() + (wall_cap if wall_cap is not None else sim_timeout / max(self.speedup, 0.1) + 10)
+        wall0 = time.monotonic()
+        wall_end = wall0 + (wall_cap if wall_cap is not None else sim_timeout / max(self.speedup, 0.1) + 10)
         while not pred():
-            if self.now() > t_end or time.monotonic() > wall_end:
+            now_wall = time.monotonic()
+            if (self.now() > t_end and now_wall - wall0 >= wall_floor) or now_wall > wall_end:
                 raise ScriptError(f"timed out after {sim_timeout:g} s (vehicle time) waiting for {what}")
             self.pump(0.05)
 
@@ -333,9 +344,34 @@ class VehicleLink:
             raise ScriptError(f"{name}={value!r} refused by the vehicle (still {got!r}): {self._recent_text()}")
         raise ScriptError(f"no PARAM_VALUE echo for {name} after {tries} tries")
 
-    def set_wind(self, north: float, east: float, down: float = 0.0) -> None:
+    def set_wind(self, north: float, east: float, down: float = 0.0, wait: bool = True) -> None:
         for name, v in (("SIM_WIND_N", north), ("SIM_WIND_E", east), ("SIM_WIND_D", down)):
-            self.set_param(name, float(v))
+            if wait:
+                self.set_param(name, float(v))
+            else:
+                self.set_param_nowait(name, float(v))
+
+    def set_param_nowait(self, name: str, value: float) -> None:
+        """Send a float PARAM_SET and go on; the echo is checked as telemetry arrives
+        (``confirm_pending``). For use while a setpoint stream must not pause."""
+        self.pending[name] = float(value)
+        self.m.mav.param_set_send(self.target, 1, name.encode(), float(value), M.MAV_PARAM_TYPE_REAL32)
+
+    def confirm_pending(self, timeout: float = 3.0) -> None:
+        """Re-send unconfirmed PARAM_SETs until echoed; raise if the vehicle does not take them."""
+        end = time.monotonic() + timeout
+        while self.pending and time.monotonic() < end:
+            for name, value in list(self.pending.items()):
+                self.m.mav.param_set_send(self.target, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
+            self.pump(0.3)
+        if self.pending:
+            raise ScriptError(f"the vehicle did not take {', '.join(self.pending)}: {self._recent_text()}")
+
+    def request_mode(self, name: str) -> None:
+        """Send DO_SET_MODE without waiting (the caller keeps streaming and watches the heartbeat)."""
+        main, sub = PX4_MODES[name]
+        self.m.mav.command_long_send(self.target, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                     main, sub, 0, 0, 0, 0)
 
     # ---- offboard ---------------------------------------------------------------------------
     def send_setpoint(self, ref, t_stamp: float | None = None) -> None:
@@ -369,6 +405,7 @@ class VehicleLink:
             self.pump(0.02)
         move = LineMove(self.pos, ref0[0:3], speed, 1.0, self.now(), yaw_now, float(ref0[9]))
         t_stream = self.now()
+        t_ask = t_stream
         t_ok = None
         t_end = self.now() + timeout + move.duration
         period = 0.02
@@ -379,9 +416,10 @@ class VehicleLink:
                 self.send_setpoint(ref)
                 t_next += period
             self.pump(min(0.005, period / max(self.speedup, 1.0)))
-            if self.custom_mode != OFFBOARD and self.now() - t_stream > 0.3:
-                # Not (or no longer) in offboard: the stream is running, so switch now.
-                self.set_mode("offboard")
+            if self.custom_mode != OFFBOARD and self.now() - t_stream > 0.3 and self.now() >= t_ask:
+                # Not (or no longer) in offboard: the stream is running, so ask (without pausing it).
+                self.request_mode("offboard")
+                t_ask = self.now() + 1.0
             if self.pos is not None and move.done(self.now()):
                 err = math.dist(self.pos, ref0[0:3])
                 speed_now = math.sqrt(sum(v * v for v in self.vel))

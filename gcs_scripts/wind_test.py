@@ -51,8 +51,9 @@ def main(argv=None) -> int:
         v.set_wind(0.0, 0.0, 0.0)
         if args.controller:
             v.set_param("CTL_TYPE", CONTROLLERS[args.controller])
-        events = [(t, (lambda f=f: v.set_wind(*f))) for t, f in schedule]
+        events = [(t, (lambda f=f: v.set_wind(*f, wait=False))) for t, f in schedule]
         flight = fly(v, traj, duration=args.duration, rate=args.rate, events=events)
+        v.confirm_pending()
         v.set_wind(0.0, 0.0, 0.0)
         window = (on, off if off is not None else flight["t"][-1]) if on is not None else None
         m = metrics(flight, traj, t_transient=10.0, wind_window=window)
