@@ -65,6 +65,7 @@ class Commander:
         self.rtl_phase = ""
         self.takeoff_target = 0.0
         self.home = (0.0, 0.0, 0.0)  # home point, flight-core frame (set by the vehicle)
+        self.failsafes = None  # autopilot.failsafe.Failsafes, attached by the vehicle
 
     # ---- state for telemetry -------------------------------------------------------
     @property
@@ -100,6 +101,10 @@ class Commander:
             fails.append(f"cannot arm in {self.mode.value} mode")
         if self.mode is Mode.OFFBOARD and not self.offboard_signal():
             fails.append("offboard mode without a setpoint stream")
+        if self.failsafes is not None:
+            why = self.failsafes.outside_fence()
+            if why:
+                fails.append(f"outside the geofence ({why})")
         return fails
 
     # ---- commands -----------------------------------------------------------------
@@ -362,6 +367,8 @@ class Commander:
             if self.runner.finished and not self.mission_finished:
                 self.mission_finished = True
                 self.notify(INFO, "Mission finished")
+        if self.failsafes is not None:
+            self.failsafes.update()
         self.motion.fill(t, self.core.ref)
         if self.armed:
             self._auto_disarm()

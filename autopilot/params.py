@@ -123,7 +123,44 @@ TABLE: tuple[Param, ...] = (
     ),
     _f("BAT_CAPACITY", "mAh", 100.0, 100000.0, 2200.0, "Battery capacity.", "bat"),
     _i("BAT_N_CELLS", "", 1, 12, 3, "Battery cells in series.", "bat"),
-    _f("BAT_LOW_THR", "", 0.0, 1.0, 0.15, "Charge fraction under which arming is refused.", "bat"),
+    _f(
+        "BAT_LOW_THR",
+        "",
+        0.0,
+        1.0,
+        0.15,
+        "Charge fraction under which arming is refused and, in flight, the vehicle returns.",
+        "bat",
+    ),
+    _f("BAT_CRIT_THR", "", 0.0, 1.0, 0.07, "Charge fraction under which the vehicle lands where it is.", "bat"),
+    # Failsafes (simulation time). Actions: 0 = off (warn only), 1 = hold, 2 = return, 3 = land.
+    _i(
+        "NAV_DLL_ACT",
+        "",
+        0,
+        3,
+        0,
+        "GCS link loss action: 0 off, 1 hold, 2 hold then return, 3 hold then land (armed by a first GCS heartbeat).",
+        "fs",
+    ),
+    _f(
+        "COM_DL_LOSS_T", "s", 1.0, 300.0, 10.0, "No GCS heartbeat for this long (simulation time) is a link loss.", "fs"
+    ),
+    _f("COM_DLL_HOLD_T", "s", 0.0, 300.0, 5.0, "After a link loss, hold this long before returning or landing.", "fs"),
+    _i("GF_ACTION", "", 0, 3, 2, "Geofence breach action: 0 warn, 1 hold, 2 return, 3 land.", "fs"),
+    _f("GF_MAX_HOR_DIST", "m", 0.0, 100000.0, 0.0, "Largest horizontal distance from home (0 = no limit).", "fs"),
+    _f("GF_MAX_VER_DIST", "m", 0.0, 10000.0, 0.0, "Largest altitude above home (0 = no limit).", "fs"),
+    _i(
+        "FD_ACT",
+        "",
+        0,
+        1,
+        1,
+        "Flight-envelope failsafe (tilt or speed beyond the limits below): 0 cut the motors, 1 land.",
+        "fs",
+    ),
+    _f("FD_FAIL_TILT", "deg", 10.0, 80.0, 60.0, "Roll or pitch beyond this is a flight-envelope failure.", "fs"),
+    _f("FD_FAIL_SPEED", "m/s", 1.0, 50.0, 20.0, "Speed beyond this is a flight-envelope failure.", "fs"),
 )
 
 BY_NAME: dict[str, Param] = {p.name: p for p in TABLE}

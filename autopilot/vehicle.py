@@ -14,6 +14,7 @@ from sim_bridge.vehicle import VehicleParams
 from . import params as P
 from .battery import Battery
 from .commander import Commander
+from .failsafe import Failsafes
 from .flight import FlightCore
 from .geo import Home
 from .mavlink import frames
@@ -30,6 +31,8 @@ class Vehicle:
         self.battery = Battery(float(params["BAT_CAPACITY"]), int(params["BAT_N_CELLS"]))
         self.commander = Commander(self.core, params, self.battery)
         self.commander.home = self.home.home_local()
+        self.failsafes = Failsafes(self.commander, params, self.battery)
+        self.commander.failsafes = self.failsafes
         self.missions = None  # the MAVLink mission service, once attached
         self.boot_unix = time.time()
         self.loop_load = 0.0

@@ -96,8 +96,10 @@ def fly_scenario(v: VehicleLink, name: str, controller: str, rate: float = 50.0,
         # The paper's force is in its z-up frame (x east, y north): NED north = y, east = x.
         fx, fy, fz = sc.disturbance.vector
         on, off = sc.wind_window
-        events = [(on, lambda: v.set_wind(fy, fx, -fz, wait=False)),
-                  (off, lambda: v.set_wind(0.0, 0.0, 0.0, wait=False))]
+        events = [
+            (on, lambda: v.set_wind(fy, fx, -fz, wait=False)),
+            (off, lambda: v.set_wind(0.0, 0.0, 0.0, wait=False)),
+        ]
     flight = fly(v, sc.trajectory, duration=sc.duration, rate=rate, events=events, quiet=quiet)
     v.confirm_pending()
     return metrics(flight, sc.trajectory, sc.t_transient, sc.wind_window)

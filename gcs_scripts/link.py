@@ -147,8 +147,10 @@ class VehicleLink:
     _last_hb = 0.0
 
     def _gcs_heartbeat(self) -> None:
+        # 1 Hz of the vehicle's time (as ArduPilot's test suite does), so that a speed-up
+        # does not look like a lost link to the vehicle's failsafe.
         now = time.monotonic()
-        if now - self._last_hb >= 1.0:
+        if now - self._last_hb >= 1.0 / max(self.speedup, 1.0):
             self.m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             self._last_hb = now
 
@@ -245,8 +247,9 @@ class VehicleLink:
                 return msg
         return None
 
-    def wait_until(self, pred, sim_timeout: float, what: str, wall_cap: float | None = None,
-                   wall_floor: float = 3.0) -> None:
+    def wait_until(
+        self, pred, sim_timeout: float, what: str, wall_cap: float | None = None, wall_floor: float = 3.0
+    ) -> None:
         """Wait until ``pred()`` (checked as telemetry arrives), for ``sim_timeout`` s of vehicle
         time; never less than ``wall_floor`` s of wall time (a busy machine or a fast speed-up
         must not turn a reply that is merely late into a failure), never more than ``wall_cap``."""
@@ -370,8 +373,9 @@ class VehicleLink:
     def request_mode(self, name: str) -> None:
         """Send DO_SET_MODE without waiting (the caller keeps streaming and watches the heartbeat)."""
         main, sub = PX4_MODES[name]
-        self.m.mav.command_long_send(self.target, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
-                                     main, sub, 0, 0, 0, 0)
+        self.m.mav.command_long_send(
+            self.target, 1, M.MAV_CMD_DO_SET_MODE, 0, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, main, sub, 0, 0, 0, 0
+        )
 
     # ---- offboard ---------------------------------------------------------------------------
     def send_setpoint(self, ref, t_stamp: float | None = None) -> None:

@@ -188,6 +188,34 @@ def to_nav(item: Item, home) -> NavItem:
     return NavItem(item.seq, kind, target)
 
 
+def fence_regions(items: list[Item], home) -> list:
+    """FENCE items → the failsafe's regions in the flight-core frame (polygons: runs of
+    vertices whose param1 is the vertex count; circles: param1 is the radius)."""
+    regions = []
+    i = 0
+    while i < len(items):
+        it = items[i]
+        inclusion = it.command in (M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION)
+        x, y, _ = frames.mission_target(it.frame, it.x, it.y, 0.0, home, allow_zero_latlon=True)
+        if it.command in (M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION):
+            if x is not None and it.param1 > 0:
+                regions.append(("circle", inclusion, (x, y, it.param1)))
+            i += 1
+        elif it.command in (M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
+            n = max(1, int(it.param1))
+            pts = []
+            for v in items[i : i + n]:
+                px, py, _ = frames.mission_target(v.frame, v.x, v.y, 0.0, home, allow_zero_latlon=True)
+                if px is not None:
+                    pts.append((px, py))
+            if len(pts) >= 3:
+                regions.append(("polygon", inclusion, pts))
+            i += n
+        else:
+            i += 1  # return point: not a region
+    return regions
+
+
 class Upload:
     def __init__(self, link, peer, mission_type: int, count: int) -> None:
         self.link, self.peer, self.mission_type, self.count = link, peer, mission_type, count
@@ -333,6 +361,8 @@ class MissionService:
         if mtype == M.MAV_MISSION_TYPE_MISSION:
             self.reload()
             self.server.broadcast(self.current_message())
+        elif mtype == M.MAV_MISSION_TYPE_FENCE:
+            self.vehicle.failsafes.fence = fence_regions(items, self.vehicle.home)
 
     def pump(self) -> None:
         up = self.upload

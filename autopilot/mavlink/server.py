@@ -126,8 +126,9 @@ class MavlinkServer:
             self.statustext("error", f"{msg.get_type()} not handled: {type(exc).__name__}")
 
     def _heartbeat(self, link, peer, msg) -> None:
-        if msg.type == M.MAV_TYPE_GCS or peer.compid in (M.MAV_COMP_ID_MISSIONPLANNER, 190):
+        if msg.type == M.MAV_TYPE_GCS:
             self.gcs_heartbeat_t = self.vehicle.core.t
+            self.vehicle.failsafes.gcs_heartbeat_t = self.vehicle.core.t
 
     def _set_mode(self, link, peer, msg) -> None:
         if not msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:

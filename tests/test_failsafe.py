@@ -1,0 +1,134 @@
+"""Failsafes in simulation time, in-process (the same Vehicle the MAVLink process runs)."""
+
+import pytest
+
+from autopilot.commander import Mode
+from autopilot.params import ParamStore
+from autopilot.setpoints import Setpoint
+from autopilot.vehicle import Vehicle
+
+
+def vehicle(**params) -> Vehicle:
+    st = ParamStore(None)
+    for k, v in params.items():
+        st.set(k, v)
+    return Vehicle(st)
+
+
+def run(v: Vehicle, seconds: float, until=None):
+    for _ in range(int(round(seconds / v.core.dt))):
+        v.step()
+        if until is not None and until():
+            return True
+    return until is None
+
+
+def airborne(v: Vehicle, alt: float = 3.0) -> None:
+    assert v.commander.arm()[0]
+    v.commander.takeoff(alt)
+    assert run(v, 15.0, lambda: v.commander.mode is Mode.LOITER)
+
+
+def texts(v):
+    return [e[1] for e in v.failsafes.events]
+
+
+def test_link_loss_holds_then_returns_and_lands():
+    v = vehicle(NAV_DLL_ACT=2, COM_DL_LOSS_T=3.0, COM_DLL_HOLD_T=2.0)
+    airborne(v)
+    v.commander.reposition((5.0, 0.0, 3.0))
+    v.failsafes.gcs_heartbeat_t = v.core.t  # the ground station was there ...
+    t_last = v.core.t
+    assert run(v, 10.0, lambda: v.commander.mode is Mode.LOITER and v.failsafes.link_lost_at is not None)
+    assert v.failsafes.link_lost_at - t_last == pytest.approx(3.0, abs=0.01)  # simulation time
+    assert run(v, 5.0, lambda: v.commander.mode is Mode.RTL)
+    assert v.core.t - v.failsafes.link_lost_at == pytest.approx(2.0, abs=0.01)
+    assert run(v, 60.0, lambda: not v.commander.armed)
+    assert abs(v.core.x[0]) < 0.3 and abs(v.core.x[1]) < 0.3
+    assert any("link lost" in t for t in texts(v))
+
+
+def test_link_loss_is_off_by_default_and_needs_a_first_heartbeat():
+    v = vehicle()
+    airborne(v)
+    v.failsafes.gcs_heartbeat_t = v.core.t
+    run(v, 30.0)
+    assert v.commander.mode is Mode.LOITER and v.commander.armed
+    v = vehicle(NAV_DLL_ACT=3)
+    airborne(v)
+    run(v, 30.0)  # no ground station ever: nothing to lose
+    assert v.commander.mode is Mode.LOITER and v.commander.armed
+
+
+def test_offboard_loss_then_link_loss():
+    v = vehicle(NAV_DLL_ACT=3, COM_DL_LOSS_T=4.0, COM_DLL_HOLD_T=1.0)
+    airborne(v)
+    c = v.commander
+    v.failsafes.gcs_heartbeat_t = v.core.t
+    for _ in range(50):
+        c.offboard_setpoint(Setpoint(v.core.t, (2.0, 2.0, 3.0)))
+        v.step()
+    assert c.set_mode(Mode.OFFBOARD)[0]
+    for k in range(400):  # 2 s of streaming, heartbeats on
+        if k % 4 == 0:
+            c.offboard_setpoint(Setpoint(v.core.t, (2.0, 2.0, 3.0)))
+        v.failsafes.gcs_heartbeat_t = v.core.t
+        v.step()
+    # Both stop: offboard loss first (1 s) → hold, then the link loss (4 s) → hold → land.
+    assert run(v, 2.0, lambda: c.mode is Mode.LOITER)
+    assert run(v, 10.0, lambda: c.mode is Mode.LAND)
+    assert run(v, 30.0, lambda: not c.armed)
+
+
+def test_geofence_altitude_and_polygon():
+    v = vehicle(GF_MAX_VER_DIST=4.0, GF_ACTION=2)
+    airborne(v)
+    v.commander.reposition((0.0, 0.0, 6.0))
+    assert run(v, 10.0, lambda: v.commander.mode is Mode.RTL)
+    assert any("more than 4 m above home" in t for t in texts(v))
+    assert run(v, 60.0, lambda: not v.commander.armed)
+
+    v = vehicle(GF_ACTION=1)
+    v.failsafes.fence = [("polygon", True, [(-5, -5), (5, -5), (5, 5), (-5, 5)])]
+    airborne(v)
+    v.commander.reposition((8.0, 0.0, 3.0))
+    assert run(v, 10.0, lambda: v.failsafes.fence_breached)
+    assert v.commander.mode is Mode.LOITER and v.core.x[0] > 4.5
+    run(v, 5.0)
+    assert v.core.x[0] < 8.0  # it holds where the breach stopped it
+
+
+def test_arming_outside_the_fence_is_refused_with_the_reason():
+    v = vehicle()
+    said = []
+    v.commander.notify = lambda sev, text: said.append(text)
+    v.failsafes.fence = [("circle", True, (50.0, 50.0, 10.0))]
+    ok, why = v.commander.arm()
+    assert not ok and "geofence" in why
+    assert any(t.startswith("PreArm: outside the geofence") for t in said)
+
+
+def test_battery_low_returns_then_critical_lands():
+    v = vehicle(BAT_LOW_THR=0.5, BAT_CRIT_THR=0.35)
+    airborne(v)
+    assert v.set_param("SIM_BAT_DRAIN", 300.0) == ""
+    v.commander.reposition((10.0, 0.0, 3.0))
+    assert run(v, 60.0, lambda: v.commander.mode is Mode.RTL)
+    assert any("battery low" in t for t in texts(v))
+    assert run(v, 120.0, lambda: v.commander.mode is Mode.LAND)
+    assert any("battery critical" in t for t in texts(v))
+    assert run(v, 60.0, lambda: not v.commander.armed)
+
+
+@pytest.mark.parametrize("act,mode", [(1, Mode.LAND), (0, None)])
+def test_flight_envelope_failsafe(act, mode):
+    v = vehicle(CTL_TYPE=0, FD_ACT=act, FD_FAIL_TILT=30.0)
+    airborne(v)
+    # Gains that make the inner loop oscillate with a growing amplitude.
+    assert v.set_param("PD_ATT_D", 0.0001) == "" and v.set_param("PD_ATT_P", 60.0) == ""
+    assert run(v, 10.0, lambda: v.failsafes.envelope_done)
+    if mode is None:
+        assert not v.commander.armed and not v.core.motors_on
+        assert any("motors cut" in t for t in texts(v))
+    else:
+        assert v.commander.mode is mode and any("land" in t for t in texts(v))
