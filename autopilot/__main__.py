@@ -116,6 +116,12 @@ def build_parser() -> argparse.ArgumentParser:
     v.add_argument(
         "--params", metavar="FILE", help="parameter file, JSON (default ~/.local/state/quadsim/params-sys<N>.json)"
     )
+    v.add_argument(
+        "--signing-key",
+        metavar="FILE",
+        help="sign with and require MAVLink 2 signing, key from FILE (64 hex digits, 32 bytes, or a "
+        "passphrase hashed with SHA-256 as MAVProxy does)",
+    )
     v.add_argument("--duration", type=float, metavar="S", help="stop after S s of simulation time")
     v.add_argument("--stats", metavar="FILE", help="write loop timing statistics (JSON) at exit")
     v.add_argument("--log-level", default="info", help="logging level (default: info)")

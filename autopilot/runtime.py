@@ -178,6 +178,11 @@ def run_vehicle(args) -> int:
         vehicle = Vehicle(store, home, sysid)
     vehicle.core.warm_up()
     server = MavlinkServer(vehicle, links)
+    if args.signing_key:
+        from .mavlink.signing import read_key_file
+
+        server.set_signing_key(read_key_file(args.signing_key))
+        log.info("MAVLink 2 signing on (key from %s)", args.signing_key)
     runtime = Runtime(vehicle, server)
 
     def _stop(signum, frame):

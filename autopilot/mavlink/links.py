@@ -17,11 +17,13 @@ RECV_SIZE = 65535
 
 
 class Peer:
-    def __init__(self, addr, fixed: bool, src_system: int, src_component: int) -> None:
+    def __init__(self, addr, fixed: bool, src_system: int, src_component: int, signing=None) -> None:
         self.addr = addr
         self.fixed = fixed
         self.parser = mavlink.MAVLink(None, srcSystem=src_system, srcComponent=src_component)
         self.parser.robust_parsing = True
+        if signing is not None:
+            self.parser.signing = signing
         self.last_heard = 0.0
         self.bad = 0
         self.received = 0
@@ -42,6 +44,7 @@ class UdpLink:
         self.sock.setblocking(False)
         self.encoder = mavlink.MAVLink(None, srcSystem=sysid, srcComponent=compid)
         self.peers: dict = {}
+        self.signing = None  # the vehicle's shared MAVLinkSigning while a key is set
         if target is not None:
             self.peers[target] = Peer(target, True, sysid, compid)
         self.sent = 0
@@ -67,7 +70,7 @@ class UdpLink:
                 continue
             peer = self.peers.get(addr)
             if peer is None:
-                peer = self.peers[addr] = Peer(addr, False, self.sysid, self.compid)
+                peer = self.peers[addr] = Peer(addr, False, self.sysid, self.compid, self.signing)
             peer.last_heard = now
             try:
                 msgs = peer.parser.parse_buffer(data) or []
@@ -75,6 +78,8 @@ class UdpLink:
                 peer.bad += 1
                 peer.parser = mavlink.MAVLink(None, srcSystem=self.sysid, srcComponent=self.compid)
                 peer.parser.robust_parsing = True
+                if self.signing is not None:
+                    peer.parser.signing = self.signing
                 continue
             if peer.parser.buf_len() > 0:
                 # A UDP datagram holds whole frames: bytes left over are a truncated frame or a
@@ -89,6 +94,13 @@ class UdpLink:
                 peer.sysid, peer.compid = m.get_srcSystem(), m.get_srcComponent()
                 out.append((peer, m))
         return out
+
+    def set_signing(self, state) -> None:
+        """Use ``state`` (a shared MAVLinkSigning) for sending and checking, or None for no signing."""
+        self.signing = state
+        self.encoder.signing = state if state is not None else mavlink.MAVLinkSigning()
+        for peer in self.peers.values():
+            peer.parser.signing = state if state is not None else mavlink.MAVLinkSigning()
 
     def live_peers(self):
         now = time.monotonic()

@@ -13,7 +13,7 @@ import traceback
 
 from .. import __version__
 from ..commander import Mode
-from . import frames
+from . import frames, signing
 from .commands import CommandService
 from .dialect import MAVLink_protocol_version_message
 from .dialect import mavlink as M
@@ -64,6 +64,7 @@ class MavlinkServer:
         self.errors = 0  # handler exceptions caught
         self.ignored = 0  # messages for another system or not handled
         self.gcs_heartbeat_t = None  # simulation time of the last ground-station heartbeat
+        self.signing_active = False
         self._st_window = (0.0, 0)
         self._dispatch = {
             "HEARTBEAT": self._heartbeat,
@@ -78,6 +79,7 @@ class MavlinkServer:
             "REQUEST_DATA_STREAM": self._request_data_stream,
             "TIMESYNC": self._timesync,
             "FILE_TRANSFER_PROTOCOL": self._ftp,
+            "SETUP_SIGNING": self._setup_signing,
         }
         for name in (
             "MISSION_REQUEST_LIST",
@@ -184,6 +186,22 @@ class MavlinkServer:
         if msg.tc1 == 0:
             now_ns = int(self.vehicle.core.t * 1e9)
             link.send_to(M.MAVLink_timesync_message(now_ns, msg.ts1), peer.addr)
+
+    def set_signing_key(self, key: bytes | None, initial_timestamp: int = 0) -> None:
+        """Sign and check with ``key`` on every link (None or all zeros: no signing)."""
+        state = None if key is None or not any(key) else signing.new_state(key, initial_timestamp)
+        for link in self.links:
+            link.set_signing(state)
+        self.signing_active = state is not None
+
+    def _setup_signing(self, link, peer, msg) -> None:
+        # With a key set, this message only arrives here if it was signed with that key.
+        if self.vehicle.commander.armed:
+            self.statustext("warning", "Signing: key change refused while armed")
+            return
+        key = bytes(msg.secret_key)
+        self.set_signing_key(key, int(msg.initial_timestamp))
+        self.statustext("info", "Signing: key set" if self.signing_active else "Signing: disabled")
 
     def _ftp(self, link, peer, msg) -> None:
         """No MAVLink FTP here: refuse every request at once, so that clients (MAVProxy,
