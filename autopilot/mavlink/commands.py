@@ -156,6 +156,10 @@ class CommandService:
         frame = cmd.frame if cmd.is_int else M.MAV_FRAME_GLOBAL
         if cmd.latlon_given and not (-90 <= cmd.lat <= 90 and -180 <= cmd.lon <= 180):
             raise ValueError(f"position {cmd.lat:g}, {cmd.lon:g} is not a latitude/longitude")
+        if math.isinf(cmd.alt) or (math.isfinite(cmd.alt) and abs(cmd.alt) > 1e5):
+            raise ValueError(f"altitude {cmd.alt:g} m is not an altitude")
+        if math.isfinite(cmd.p[0]) and not -1.0 <= cmd.p[0] <= 50.0:
+            raise ValueError(f"speed {cmd.p[0]:g} m/s out of range")
         x, y, z = frames.global_to_local(
             cmd.lat if cmd.latlon_given else float("nan"),
             cmd.lon if cmd.latlon_given else float("nan"),
@@ -217,7 +221,7 @@ class CommandService:
 
     # ---- messages on request ---------------------------------------------------------------
     def request_message(self, cmd, link, peer):
-        if not math.isfinite(cmd.p[0]):
+        if not (math.isfinite(cmd.p[0]) and 0 <= cmd.p[0] <= 16777215):
             raise ValueError("param1 must be a message id")
         msgs = self.server.on_request(int(cmd.p[0]), cmd.p[1], link)
         if msgs is None:
@@ -239,13 +243,13 @@ class CommandService:
 
     def set_message_interval(self, cmd, link, peer):
         mid, us = cmd.p[0], cmd.p[1]
-        if not (math.isfinite(mid) and math.isfinite(us)):
+        if not (math.isfinite(mid) and math.isfinite(us) and 0 <= mid <= 16777215):
             raise ValueError("message id and interval must be numbers")
         self.server.set_interval(link, int(mid), us)
         return ACCEPTED
 
     def get_message_interval(self, cmd, link, peer):
-        if not math.isfinite(cmd.p[0]):
-            raise ValueError("param1 must be a message id")
+        if not (math.isfinite(cmd.p[0]) and 0 <= cmd.p[0] <= 65535):
+            raise ValueError("param1 must be a message id (0..65535)")
         self._then(self.server.message_interval(link, int(cmd.p[0])))
         return ACCEPTED

@@ -8,6 +8,7 @@ polls them between steps.
 from __future__ import annotations
 
 import socket
+import struct
 import time
 
 from .dialect import mavlink
@@ -116,7 +117,11 @@ class UdpLink:
             self._sendto(buf, peer.addr)
 
     def send_to(self, msg, addr) -> None:
-        self._sendto(msg.pack(self.encoder), addr)
+        try:
+            buf = msg.pack(self.encoder)
+        except (struct.error, OverflowError, ValueError) as exc:  # a field out of its wire range
+            raise ValueError(f"cannot pack {msg.get_type()}: {exc} ({msg.to_dict()})") from None
+        self._sendto(buf, addr)
 
     def _sendto(self, buf: bytes, addr) -> None:
         try:

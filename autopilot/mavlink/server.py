@@ -31,6 +31,8 @@ SEVERITY = {
     "critical": M.MAV_SEVERITY_CRITICAL,
     "error": M.MAV_SEVERITY_ERROR,
 }
+POLL_BUDGET_S = 0.002  # wall time a loop pass may spend on received messages
+POLL_CHUNK = 32  # datagrams taken from one link before the next link's turn
 STATUSTEXT_PER_S = 20  # wall-time cap, so that hostile input cannot turn into a STATUSTEXT flood
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT
@@ -96,12 +98,24 @@ class MavlinkServer:
         self.retune(vehicle.speedup)
 
     # ---- receive -------------------------------------------------------------------------
-    def poll(self, limit: int = 256) -> int:
+    def poll(self, budget: float = POLL_BUDGET_S) -> int:
+        """Receive and handle what has arrived, round-robin over the links in chunks, for at
+        most ``budget`` s of wall time: a flood waits in the socket buffers (and overflows
+        there) instead of delaying the next control step."""
         n = 0
-        for link in self.links:
-            for peer, msg in link.receive(limit):
-                n += 1
-                self.dispatch(link, peer, msg)
+        end = time.monotonic() + budget
+        active = list(self.links)
+        while active:
+            for link in list(active):
+                got = link.receive(POLL_CHUNK)
+                if not got:
+                    active.remove(link)
+                    continue
+                n += len(got)
+                for peer, msg in got:
+                    self.dispatch(link, peer, msg)
+            if time.monotonic() > end:
+                break
         return n
 
     def dispatch(self, link, peer, msg) -> None:
@@ -172,6 +186,9 @@ class MavlinkServer:
 
     def _request_data_stream(self, link, peer, msg) -> None:
         sid, rate, start = int(msg.req_stream_id), float(msg.req_message_rate), int(msg.start_stop)
+        if not math.isfinite(rate) or rate > 1000.0:
+            self.statustext("warning", f"REQUEST_DATA_STREAM: rate {rate} Hz refused")
+            return
         names = (
             [s.name for s in STREAMS if s.name != "HEARTBEAT"]
             if sid == M.MAV_DATA_STREAM_ALL
@@ -318,7 +335,7 @@ class MavlinkServer:
 
     def message_interval(self, link, msg_id: int):
         rate = self.sched[link].effective_rate(msg_id) if msg_id in BY_ID else 0.0
-        us = int(round(1e6 / rate)) if rate > 0 else -1
+        us = min(int(round(1e6 / rate)), 2**31 - 1) if rate > 0 else -1
         return M.MAVLink_message_interval_message(msg_id, us)
 
 

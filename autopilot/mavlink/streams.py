@@ -18,6 +18,7 @@ from .dialect import mavlink
 from .modes import custom_mode
 
 WALL_BUDGET = 3000.0  # messages per wall second per link, heartbeat excluded
+MIN_INTERVAL = 0.001  # s of simulation time: no stream faster than 1 kHz
 
 M = mavlink
 _SENSORS = (
@@ -334,8 +335,11 @@ class Scheduler:
         self.speedup = 1.0
 
     def set_interval(self, msg_id: int, interval_s: float | None) -> None:
-        """``None`` = the default rate; 0 = off."""
-        self.interval[msg_id] = self.default[msg_id] if interval_s is None else max(0.0, interval_s)
+        """``None`` = the default rate; 0 = off; anything else at most 1 kHz of simulation time."""
+        if interval_s is None:
+            self.interval[msg_id] = self.default[msg_id]
+        else:
+            self.interval[msg_id] = 0.0 if interval_s <= 0.0 else max(MIN_INTERVAL, interval_s)
         self.next_due[msg_id] = 0.0
         self.retune(self.speedup)
 
