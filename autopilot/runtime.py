@@ -62,6 +62,15 @@ class LoopStats:
             },
             "slips": self.slips,
             "busy_fraction": self.busy / wall if wall > 0 else None,
+            # Per 1000 steps (5 s of simulation time): when did the loop run late?
+            "windows": [
+                {
+                    "t0_s": self.sim0 + i * 5.0,
+                    "p99_ms": float(np.percentile(late[i * 1000 : (i + 1) * 1000], 99)),
+                    "max_ms": float(late[i * 1000 : (i + 1) * 1000].max()),
+                }
+                for i in range(self.n // 1000)
+            ],
         }
 
 

@@ -21,7 +21,7 @@ import time
 
 from autopilot import params as P
 from tests.mav_helpers import M, command, wait
-from tests.vehicle_proc import VehicleProcess, free_udp_port, start
+from tests.vehicle_proc import free_udp_port, start
 
 SEED = 20261214
 BATCHES, PER_BATCH = 10, 10_000

@@ -46,8 +46,21 @@ def test_a_50hz_stream_tracks_like_the_200hz_loop():
 
 class _G:
     def __init__(self, **kw):
-        base = dict(coordinate_frame=6, type_mask=0b110111111000, lat_int=473978320, lon_int=85455940, alt=5.0, vx=0.0,
-                    vy=0.0, vz=0.0, afx=0.0, afy=0.0, afz=0.0, yaw=0.0, yaw_rate=0.0)
+        base = dict(
+            coordinate_frame=6,
+            type_mask=0b110111111000,
+            lat_int=473978320,
+            lon_int=85455940,
+            alt=5.0,
+            vx=0.0,
+            vy=0.0,
+            vz=0.0,
+            afx=0.0,
+            afy=0.0,
+            afz=0.0,
+            yaw=0.0,
+            yaw_rate=0.0,
+        )
         base.update(kw)
         self.__dict__.update(base)
 

@@ -84,7 +84,7 @@ class VehicleProcess:
 class Gcs:
     """A pymavlink ground station bound to a free loopback port."""
 
-    def __init__(self, sysid: int = 255, compid: int = 190) -> None:
+    def __init__(self, sysid: int = 255, compid: int = 190) -> None:  # noqa: D107
         self.port = free_udp_port()
         self.m = mavutil.mavlink_connection(
             f"udpin:127.0.0.1:{self.port}", source_system=sysid, source_component=compid, dialect="development"
