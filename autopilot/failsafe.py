@@ -147,10 +147,11 @@ class Failsafes:
         tilt = math.degrees(max(abs(x[6]), abs(x[7])))
         speed = math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
         why = ""
+        # Short texts: one STATUSTEXT holds 50 characters.
         if tilt > float(self.params["FD_FAIL_TILT"]):
-            why = f"attitude {tilt:.0f} deg beyond {float(self.params['FD_FAIL_TILT']):g} deg"
+            why = f"tilt {tilt:.0f} > {float(self.params['FD_FAIL_TILT']):g} deg"
         elif speed > float(self.params["FD_FAIL_SPEED"]):
-            why = f"speed {speed:.1f} m/s beyond {float(self.params['FD_FAIL_SPEED']):g} m/s"
+            why = f"speed {speed:.1f} > {float(self.params['FD_FAIL_SPEED']):g} m/s"
         if not why or self.envelope_done:
             return
         self.envelope_done = True
@@ -164,6 +165,6 @@ class Failsafes:
         why = self.outside_fence()
         if why and not self.fence_breached:
             self.fence_breached = True
-            self._act(int(self.params["GF_ACTION"]), f"geofence breached ({why})")
+            self._act(int(self.params["GF_ACTION"]), f"fence: {why}")
         elif not why:
             self.fence_breached = False

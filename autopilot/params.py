@@ -187,6 +187,11 @@ def check(name: str, value) -> float | int:
             raise ParamError(f"{name}: {value!r} is not an integer")
         v = int(round(v))
     if not (p.min <= v <= p.max):
+        # A bound typed into a ground station arrives as float32 (0.0001 → 9.9999997e-05):
+        # within float32 rounding of a bound is that bound.
+        for bound in (p.min, p.max):
+            if abs(v - bound) <= 1e-6 * max(abs(bound), 1e-30):
+                return type(v)(bound)
         raise ParamError(f"{name}: {value!r} outside [{p.min:g}, {p.max:g}]")
     return v
 

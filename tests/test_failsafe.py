@@ -132,3 +132,72 @@ def test_flight_envelope_failsafe(act, mode):
         assert any("motors cut" in t for t in texts(v))
     else:
         assert v.commander.mode is mode and any("land" in t for t in texts(v))
+
+
+def test_link_loss_over_mavlink_counts_vehicle_time(tmp_path):
+    """A ground station that sends heartbeats at 1 Hz of vehicle time, then goes silent, at 10x."""
+    import math
+    import struct
+    import time
+
+    from tests.mav_helpers import M, command, wait
+    from tests.vehicle_proc import start
+
+    gcs, veh = start(tmp_path, speedup=10.0)
+    m = gcs.m
+    try:
+        for name, value in (("NAV_DLL_ACT", 2), ("COM_DL_LOSS_T", 5.0), ("COM_DLL_HOLD_T", 3.0)):
+            wire = struct.unpack("<f", struct.pack("<i", value))[0] if isinstance(value, int) else value
+            ptype = M.MAV_PARAM_TYPE_INT32 if isinstance(value, int) else M.MAV_PARAM_TYPE_REAL32
+            m.mav.param_set_send(1, 1, name.encode(), wire, ptype)
+            assert wait(m, "PARAM_VALUE", 2, lambda p, n=name: p.param_id == n) is not None
+        assert command(m, M.MAV_CMD_COMPONENT_ARM_DISARM, [1]).result == 0
+        assert command(m, M.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, math.nan, math.nan, math.nan, math.nan]).result == 0
+        t_end = time.monotonic() + 3.0  # 30 s of vehicle time with heartbeats every 0.1 s of wall (1 s of vehicle)
+        while time.monotonic() < t_end:
+            m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            time.sleep(0.1)
+            while m.recv_match(blocking=False) is not None:  # keep the socket drained
+                pass
+        t_last_hb = wait(m, "ATTITUDE", 2).time_boot_ms / 1000  # vehicle time of the last heartbeat (±0.1 s)
+        hb = wait(m, "HEARTBEAT", 2)
+        assert hb.custom_mode == 0x3040000  # still holding after take-off: the link was fine
+        assert wait(m, "STATUSTEXT", 5, lambda s: "link lost: hold" in s.text) is not None
+        t_hold = wait(m, "ATTITUDE", 2).time_boot_ms / 1000
+        assert wait(m, "STATUSTEXT", 5, lambda s: "link lost: return" in s.text) is not None
+        t_ret = wait(m, "ATTITUDE", 2).time_boot_ms / 1000
+        # COM_DL_LOSS_T of vehicle time after the last heartbeat (sent up to 1 s of vehicle time before t_last_hb).
+        assert 5.0 - 1.3 <= t_hold - t_last_hb <= 5.0 + 1.5
+        assert 3.0 - 0.5 <= t_ret - t_hold <= 3.0 + 0.5  # COM_DLL_HOLD_T of vehicle time
+        assert wait(m, "HEARTBEAT", 60, lambda h: not h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
+    finally:
+        assert veh.stop() == 0
+        gcs.close()
+
+
+def test_envelope_failure_cuts_motors_and_the_vehicle_keeps_serving(tmp_path):
+    import math
+    import struct
+
+    from tests.mav_helpers import M, command, param_set, wait
+    from tests.vehicle_proc import start
+
+    gcs, veh = start(tmp_path, speedup=4.0)
+    m = gcs.m
+    try:
+        m.mav.param_set_send(1, 1, b"CTL_TYPE", struct.unpack("<f", struct.pack("<i", 0))[0], M.MAV_PARAM_TYPE_INT32)
+        m.mav.param_set_send(1, 1, b"FD_ACT", struct.unpack("<f", struct.pack("<i", 0))[0], M.MAV_PARAM_TYPE_INT32)
+        assert command(m, M.MAV_CMD_COMPONENT_ARM_DISARM, [1]).result == 0
+        assert command(m, M.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, math.nan, math.nan, math.nan, math.nan]).result == 0
+        assert wait(m, "HEARTBEAT", 20, lambda h: h.custom_mode == 0x3040000) is not None
+        param_set(m, "FD_FAIL_TILT", 30.0)
+        for name, value in (("PD_ATT_D", 0.0001), ("PD_ATT_P", 60.0)):  # no waiting: the failure comes fast
+            m.mav.param_set_send(1, 1, name.encode(), value, M.MAV_PARAM_TYPE_REAL32)
+        st = wait(m, "STATUSTEXT", 10, lambda s: "Failsafe" in s.text and "motors cut" in s.text)
+        assert st is not None and "tilt" in st.text
+        assert wait(m, "HEARTBEAT", 5, lambda h: not h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
+        assert wait(m, "EXTENDED_SYS_STATE", 30, lambda e: e.landed_state == M.MAV_LANDED_STATE_ON_GROUND)
+        assert command(m, M.MAV_CMD_REQUEST_MESSAGE, [148]).result == 0  # still serving
+    finally:
+        assert veh.stop() == 0
+        gcs.close()
