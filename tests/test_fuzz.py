@@ -108,7 +108,10 @@ def hostile_message(rng, mav, name: str):
     if name in ("COMMAND_LONG", "COMMAND_INT"):
         by_name["command"] = rng.choice(HANDLED_COMMANDS + [rng.randint(0, 65535)])
     if name == "PARAM_SET" and rng.random() < 0.5:
+        # A real name with a hostile value. Not ±1e-45: byte-wise it is the integer 1 or
+        # -2147483647, and 1 is a valid value of most integer parameters (an order, not an attack).
         by_name["param_id"] = rng.choice(P.TABLE).name.encode()
+        by_name["param_value"] = rng.choice(HOSTILE_F[:7])
     msg = cls(*[by_name[f] for f in cls.fieldnames])
     return msg.pack(mav)
 
