@@ -20,35 +20,25 @@ import struct
 import time
 
 from autopilot import params as P
+from autopilot.mavlink.server import MavlinkServer
+from autopilot.params import ParamStore
+from autopilot.vehicle import Vehicle
 from tests.mav_helpers import M, command, wait
 from tests.vehicle_proc import free_udp_port, start
 
 SEED = 20261214
+
+
+def _server_stub():
+    return MavlinkServer(Vehicle(ParamStore(None)), [])
+
+
 BATCHES, PER_BATCH = 10, 10_000
 HOSTILE_F = [math.nan, math.inf, -math.inf, 3.4e38, -3.4e38, 1e20, -1e20, 1e-45, -1e-45]
-TYPES = [
-    "HEARTBEAT",
-    "PARAM_REQUEST_LIST",
-    "PARAM_REQUEST_READ",
-    "PARAM_SET",
-    "COMMAND_LONG",
-    "COMMAND_INT",
-    "SET_MODE",
-    "SET_POSITION_TARGET_LOCAL_NED",
-    "SET_POSITION_TARGET_GLOBAL_INT",
-    "REQUEST_DATA_STREAM",
-    "TIMESYNC",
-    "MISSION_REQUEST_LIST",
-    "MISSION_REQUEST_INT",
-    "MISSION_REQUEST",
-    "MISSION_COUNT",
-    "MISSION_ITEM_INT",
-    "MISSION_ITEM",
-    "MISSION_CLEAR_ALL",
-    "MISSION_SET_CURRENT",
-    "MISSION_ACK",
-    "FILE_TRANSFER_PROTOCOL",
-]
+# Every message type the vehicle acts on, from the server's own dispatch table (so a new
+# handler is fuzzed without anyone remembering to add it here), less SETUP_SIGNING.
+_STUB = _server_stub()
+TYPES = [t for t in _STUB.handled_messages if t != "SETUP_SIGNING"]
 SKIP_COMMANDS = {
     M.MAV_CMD_NAV_LAND,
     M.MAV_CMD_NAV_RETURN_TO_LAUNCH,
@@ -57,11 +47,7 @@ SKIP_COMMANDS = {
     M.MAV_CMD_DO_SET_HOME,
     M.MAV_CMD_DO_REPOSITION,
 }
-HANDLED_COMMANDS = [
-    c
-    for c in (400, 22, 21, 20, 17, 176, 262, 192, 178, 300, 224, 512, 511, 510, 520, 519, 179, 185, 245, 410)
-    if c not in SKIP_COMMANDS
-]
+HANDLED_COMMANDS = sorted(c for c in _STUB.commands.handlers if c not in SKIP_COMMANDS)
 
 _FMT_RANGES = {
     "B": (0, 255),

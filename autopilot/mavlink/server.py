@@ -45,7 +45,18 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
-FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7  # MAVLink FTP opcode Nak, error UnknownCommand
+FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
+MISSION_MESSAGES = (
+    "MISSION_REQUEST_LIST",
+    "MISSION_REQUEST_INT",
+    "MISSION_REQUEST",
+    "MISSION_COUNT",
+    "MISSION_ITEM_INT",
+    "MISSION_ITEM",
+    "MISSION_CLEAR_ALL",
+    "MISSION_SET_CURRENT",
+    "MISSION_ACK",
+)  # MAVLink FTP opcode Nak, error UnknownCommand
 
 
 def _version_number() -> int:
@@ -83,19 +94,14 @@ class MavlinkServer:
             "FILE_TRANSFER_PROTOCOL": self._ftp,
             "SETUP_SIGNING": self._setup_signing,
         }
-        for name in (
-            "MISSION_REQUEST_LIST",
-            "MISSION_REQUEST_INT",
-            "MISSION_REQUEST",
-            "MISSION_COUNT",
-            "MISSION_ITEM_INT",
-            "MISSION_ITEM",
-            "MISSION_CLEAR_ALL",
-            "MISSION_SET_CURRENT",
-            "MISSION_ACK",
-        ):
+        for name in MISSION_MESSAGES:
             self._dispatch[name] = self.missions.handle
         self.retune(vehicle.speedup)
+
+    @property
+    def handled_messages(self) -> list[str]:
+        """Every message type this vehicle acts on (the fuzz test sends all of them)."""
+        return sorted(self._dispatch)
 
     # ---- receive -------------------------------------------------------------------------
     def poll(self, budget: float = POLL_BUDGET_S) -> int:
