@@ -163,7 +163,11 @@ def test_fuzz_100k_packets(tmp_path):
                     time.sleep(0.02)  # loopback buffers: pace, so that the vehicle sees (most of) them
             # Still answering, still flying where it was, nothing out of range.
             assert veh.proc.poll() is None, veh.output()[-3000:]
-            # As a ground station does (QGroundControl: 3 tries, 3 s each).
+            # Our own socket filled with telemetry while we sent: read that first, so that the time
+            # measured is the vehicle's answer, not our backlog. Then ask as a ground station does
+            # (QGroundControl: 3 tries, 3 s each).
+            while m.recv_match(blocking=False) is not None:
+                pass
             t_ask = time.monotonic()
             for _ in range(3):
                 ack = command(m, M.MAV_CMD_REQUEST_MESSAGE, [M.MAVLINK_MSG_ID_AUTOPILOT_VERSION], timeout=3)
