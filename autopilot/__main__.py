@@ -40,6 +40,12 @@ def cmd_bench(args) -> int:
         if args.json:
             _write_json(args.json, {"helix_sensitivity": rows})
         return 0
+    if args.batch_speed:
+        rows = bench.batch_speed()
+        print(bench.format_batch_speed(rows))
+        if args.json:
+            _write_json(args.json, {"batch_speed": rows})
+        return 0
     if args.speed:
         sp = bench.speed(repeats=args.repeats)
         print(bench.format_speed(sp))
@@ -139,6 +145,11 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--plots", metavar="DIR", help="write the paper's figures (PNG) to DIR")
     b.add_argument("--speed", action="store_true", help="measure closed-loop simulation speed instead")
     b.add_argument("--repeats", type=int, default=5, help="repeats for --speed (best is reported)")
+    b.add_argument(
+        "--batch-speed",
+        action="store_true",
+        help="vehicle-steps per second of the batch path against the number of vehicles instead",
+    )
     b.add_argument("--helix-sensitivity", action="store_true", help="scenario 1's errors for four helix speeds instead")
     b.set_defaults(func=cmd_bench)
     return p

@@ -213,3 +213,51 @@ def format_sensitivity(rows: list[dict]) -> str:
             f"{(f'{100 * red:8.1f}%' if red is not None else '—'):>9}"
         )
     return "\n".join(lines)
+
+
+def batch_speed(sizes=(1, 10, 100, 1000, 4000), seconds: float = 2.0, threads=(1, None)) -> list[dict]:
+    """Closed-loop vehicle-steps per second of the batch path, per controller and vehicle count,
+    on one core and on all of them (numba threads). Best of 3; compilation excluded."""
+    import numba
+
+    from sim_bridge.batch import simulate_batch
+    from sim_bridge.simulation import initial_state
+
+    from .trajectories import Helix
+
+    traj = Helix(duration=max(seconds, 5.0))
+    x0 = initial_state(traj)
+    rows = []
+    all_threads = numba.config.NUMBA_NUM_THREADS
+    for th in threads:
+        numba.set_num_threads(th or all_threads)
+        for name in CONTROLLERS:
+            for n in sizes:
+                ctls = [make_controller(name) for _ in range(n)]
+                vehicles = [VehicleParams()] * n
+                x0s = np.tile(x0, (n, 1))
+                simulate_batch(traj, ctls[:1], vehicles[:1], x0s[:1], 0.05)  # compile / warm up
+                best = np.inf
+                for _ in range(3):
+                    t0 = time.perf_counter()
+                    simulate_batch(traj, ctls, vehicles, x0s, seconds, stride=4)
+                    best = min(best, time.perf_counter() - t0)
+                steps = n * int(round(seconds / DEFAULT_DT))
+                rows.append(
+                    {
+                        "controller": name,
+                        "vehicles": n,
+                        "threads": th or all_threads,
+                        "vehicle_steps_per_s": steps / best,
+                        "wall_s": best,
+                    }
+                )
+    numba.set_num_threads(all_threads)
+    return rows
+
+
+def format_batch_speed(rows) -> str:
+    lines = [f"{'controller':<10} {'vehicles':>8} {'threads':>7} {'vehicle-steps/s':>16}"]
+    for r in rows:
+        lines.append(f"{r['controller']:<10} {r['vehicles']:8d} {r['threads']:7d} {r['vehicle_steps_per_s']:16,.0f}")
+    return "\n".join(lines)

@@ -49,3 +49,8 @@ numba.config.CACHE_DIR = _cache_dir()
 def jit(func):
     """Compile ``func`` in nopython mode, cached on disk (see module docstring)."""
     return njit(cache=True)(func)
+
+
+def jit_parallel(func):
+    """As :func:`jit`, with numba's ``prange`` loops spread over the cores."""
+    return njit(cache=True, parallel=True)(func)
