@@ -111,6 +111,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.add_argument("--sysid", type=int, metavar="N", help="MAVLink system id (default 1, or instance + 1)")
     v.add_argument(
+        "--count",
+        type=int,
+        default=1,
+        metavar="N",
+        help="run N vehicles in this process: system ids from --sysid on, API ports 14540+i, one parameter file "
+        "per system id (default 1)",
+    )
+    v.add_argument(
         "--instance",
         type=int,
         default=0,

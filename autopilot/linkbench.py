@@ -179,11 +179,88 @@ def max_speedup(candidates, seconds: float, workdir: str) -> dict:
     return {"rows": rows, "largest_kept_up": max(kept) if kept else None}
 
 
+def many_vehicles(counts, seconds: float, workdir: str) -> dict:
+    """``--count N`` vehicles in one process, all sending their default streams to two ground
+    stations: does every vehicle keep real time?"""
+    rows = []
+    for n in counts:
+        drains = [Drain(), Drain()]
+        for d in drains:
+            d.start()
+        stats = os.path.join(workdir, f"many-{n}.json")
+        cmd = [
+            sys.executable,
+            "-m",
+            "autopilot",
+            "--count",
+            str(n),
+            "--out",
+            f"127.0.0.1:{drains[0].port}",
+            "--out",
+            f"127.0.0.1:{drains[1].port}",
+            "--params",
+            os.path.join(workdir, f"many{n}.json"),
+            "--stats",
+            stats,
+            "--log-level",
+            "warning",
+        ]
+        proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(2.0 + 0.05 * n)  # start-up (kernels load once per process)
+        c0 = drains[0].count
+        time.sleep(seconds)
+        rate = (drains[0].count - c0) / seconds
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(60)
+        for d in drains:
+            d.stop = True
+            d.join(2)
+        with open(stats, encoding="utf-8") as f:
+            r = json.load(f)
+        ok = r["achieved_speedup"] is not None and r["achieved_speedup"] >= 0.97 and r["slips"] == 0
+        rows.append(
+            {
+                "vehicles": n,
+                "achieved_speedup": r["achieved_speedup"],
+                "slips": r["slips"],
+                "p99_lateness_ms": r["lateness_ms"]["p99"],
+                "busy_fraction": r["busy_fraction"],
+                "messages_per_s_per_gcs": rate,
+                "keeps_real_time": ok,
+            }
+        )
+        print(
+            f"  {n:4d} vehicles: achieved {r['achieved_speedup']:.3f}x, slips {r['slips']}, "
+            f"p99 lateness {r['lateness_ms']['p99']:.2f} ms, busy {100 * r['busy_fraction']:.0f} %",
+            file=sys.stderr,
+        )
+    kept = [r["vehicles"] for r in rows if r["keeps_real_time"]]
+    return {"rows": rows, "largest_kept": max(kept) if kept else None}
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m autopilot.linkbench", description=__doc__.split("\n\n")[0])
     ap.add_argument("--json", metavar="FILE")
     ap.add_argument("--quick", action="store_true", help="short runs (for a smoke check)")
+    ap.add_argument(
+        "--many", action="store_true", help="instead: how many vehicles (--count N) one process keeps in real time"
+    )
     args = ap.parse_args(argv)
+    if args.many:
+        with tempfile.TemporaryDirectory() as d:
+            out = many_vehicles([10, 20, 40, 60, 80, 120], 10.0, d)
+        for r in out["rows"]:
+            print(
+                f"{r['vehicles']:4d} vehicles: achieved {r['achieved_speedup']:.3f}x real time, slips {r['slips']}, "
+                f"p99 lateness {r['p99_lateness_ms']:.2f} ms, busy {100 * r['busy_fraction']:.0f} %, "
+                f"{r['messages_per_s_per_gcs']:.0f} msg/s to each GCS: "
+                f"{'keeps real time' if r['keeps_real_time'] else 'falls behind'}"
+            )
+        print(f"largest count kept in real time: {out['largest_kept']} (goal >= 20)")
+        if args.json:
+            with open(args.json, "w", encoding="utf-8") as f:
+                json.dump(out, f, indent=1)
+        return 0
     secs = 5.0 if args.quick else 30.0
     out = {}
     with tempfile.TemporaryDirectory() as d:

@@ -74,66 +74,55 @@ class LoopStats:
         }
 
 
-class Runtime:
+class Pacer:
+    """One vehicle's clock: steps are due at wall0 + (t − sim0) / speed-up."""
+
     def __init__(self, vehicle: Vehicle, server: MavlinkServer) -> None:
         self.vehicle = vehicle
         self.server = server
-        self.stop = False
-        self.stats = LoopStats()
         vehicle.on_speedup = self._speedup_changed
-        self._anchor()
+        self.anchor()
 
-    def _anchor(self) -> None:
+    def anchor(self) -> None:
         self.wall0 = time.monotonic()
         self.sim0 = self.vehicle.core.t
         self.speedup = self.vehicle.speedup
 
     def _speedup_changed(self, value: float) -> None:
-        self._anchor()
+        self.anchor()
         self.server.retune(value)
 
     def deadline(self, sim_t: float) -> float:
         return self.wall0 + (sim_t - self.sim0) / self.speedup
 
+
+class Runtime:
+    """The loop for one vehicle, or several in one process (``--count``), each on its own clock."""
+
+    def __init__(self, vehicle: Vehicle, server: MavlinkServer, more=()) -> None:
+        self.pacers = [Pacer(vehicle, server)] + [Pacer(v, s) for v, s in more]
+        self.vehicle, self.server = vehicle, server
+        self.stop = False
+        self.stats = LoopStats()
+
+    def deadline(self, sim_t: float) -> float:
+        return self.pacers[0].deadline(sim_t)
+
     def run(self, duration: float | None = None) -> None:
-        v, core, server = self.vehicle, self.vehicle.core, self.server
-        dt = core.dt
-        socks = [link.sock for link in server.links]
-        self.stats.sim0 = core.t
+        dt = self.vehicle.core.dt
+        socks = [link.sock for p in self.pacers for link in p.server.links]
+        self.stats.sim0 = self.vehicle.core.t
         self.stats.t_wall0 = time.monotonic()
-        t_end = None if duration is None else core.t + duration
+        t_end = None if duration is None else self.vehicle.core.t + duration
         busy_since = time.monotonic()
         while not self.stop:
-            now = time.monotonic()
-            batch_end = now + MAX_BATCH_WALL
-            stepped = False
-            while True:
-                due = self.deadline(core.t + dt)
-                if now < due:
-                    break
-                if now - due > MAX_BEHIND:
-                    self.stats.slips += 1
-                    self._anchor()
-                    due = self.deadline(core.t + dt)
-                v.step()
-                stepped = True
-                self.stats.add(now - due)
-                now = time.monotonic()
-                if now > batch_end:
-                    break
-            try:
-                if stepped:
-                    server.send_due()
-                server.poll()
-                server.pump()
-            except Exception as exc:  # the loop outlives any one packet or stream
-                server.errors += 1
-                log.exception("MAVLink service error: %s", exc)
-            if t_end is not None and core.t >= t_end:
+            for p in self.pacers:
+                self._step_due(p, dt)
+            if t_end is not None and self.vehicle.core.t >= t_end:
                 break
             now = time.monotonic()
             self.stats.busy += now - busy_since
-            wait = self.deadline(core.t + dt) - now
+            wait = min(p.deadline(p.vehicle.core.t + dt) for p in self.pacers) - now
             if wait > 0:
                 try:
                     select.select(socks, [], [], wait)
@@ -141,20 +130,54 @@ class Runtime:
                     pass
             busy_since = time.monotonic()
             wall = busy_since - self.stats.t_wall0
-            v.loop_load = self.stats.busy / wall if wall > 0 else 0.0
+            load = self.stats.busy / wall if wall > 0 else 0.0
+            for p in self.pacers:
+                p.vehicle.loop_load = load
+
+    def _step_due(self, p: Pacer, dt: float) -> None:
+        """The steps of one vehicle that are due (for at most MAX_BATCH_WALL), then its MAVLink."""
+        v, core, server = p.vehicle, p.vehicle.core, p.server
+        now = time.monotonic()
+        batch_end = now + MAX_BATCH_WALL
+        stepped = False
+        while True:
+            due = p.deadline(core.t + dt)
+            if now < due:
+                break
+            if now - due > MAX_BEHIND:
+                self.stats.slips += 1
+                p.anchor()
+                due = p.deadline(core.t + dt)
+            v.step()
+            stepped = True
+            self.stats.add(now - due)
+            now = time.monotonic()
+            if now > batch_end:
+                break
+        try:
+            if stepped:
+                server.send_due()
+            server.poll()
+            server.pump()
+        except Exception as exc:  # the loop outlives any one packet or stream
+            server.errors += 1
+            log.exception("MAVLink service error: %s", exc)
 
 
-def build_links(args, sysid: int) -> list[UdpLink]:
+def build_links(args, sysid: int, index: int = 0) -> list[UdpLink]:
+    """The links of vehicle ``index`` of this process (PX4's convention: GCS port 14550 for all,
+    API port 14540 + instance)."""
     links = []
     outs = args.out or []
     if not outs:
-        base = 14540 + (args.instance or 0)
+        base = 14540 + (args.instance or 0) + index
         outs = ["127.0.0.1:14550", f"127.0.0.1:{base}"]
     for text in outs:
         host, port = parse_hostport(text, "--out")
         links.append(UdpLink(f"out {host}:{port}", profile_for_port(port), sysid, 1, target=(host, port)))
     for text in args.listen or []:
         host, port = parse_hostport(text if ":" in text else f"0.0.0.0:{text}", "--listen")
+        port += index  # one port per vehicle
         links.append(UdpLink(f"listen {host}:{port}", profile_for_port(port), sysid, 1, bind=(host, port)))
     return links
 
@@ -164,27 +187,29 @@ def default_params_path(sysid: int) -> str:
     return os.path.join(base, "quadsim", f"params-sys{sysid}.json")
 
 
-def run_vehicle(args) -> int:
-    logging.basicConfig(
-        level=getattr(logging, args.log_level.upper(), logging.INFO),
-        format="%(asctime)s %(name)s %(levelname)s %(message)s",
-    )
-    sysid = args.sysid if args.sysid is not None else 1 + (args.instance or 0)
-    if not 1 <= sysid <= 255:
-        raise ValueError(f"--sysid {sysid}: must be 1..255")
-    home = Home.parse(args.home) if args.home else Home()
-    store = P.ParamStore(args.params or default_params_path(sysid))
+def params_path(args, sysid: int, count: int) -> str:
+    if not args.params:
+        return default_params_path(sysid)
+    if count == 1:
+        return args.params
+    stem, ext = os.path.splitext(args.params)
+    return f"{stem}-sys{sysid}{ext or '.json'}"
+
+
+def make_vehicle(args, sysid: int, index: int, count: int, home: Home):
+    """One vehicle with its own parameters and links."""
+    store = P.ParamStore(params_path(args, sysid, count))
     msg = store.load()
     (log.warning if "not used" in msg else log.info)(msg)
     if args.speedup is not None:
         store.set("SIM_SPEEDUP", args.speedup)
-    links = build_links(args, sysid)
+    links = build_links(args, sysid, index)
     try:
-        vehicle = Vehicle(store, home, sysid)
+        vehicle = Vehicle(store, Home(home.lat, home.lon, home.alt), sysid)
     except ValueError as exc:  # the loaded values are in range but give a failing design
         msg = store.reject(str(exc))
         log.warning(msg)
-        vehicle = Vehicle(store, home, sysid)
+        vehicle = Vehicle(store, Home(home.lat, home.lon, home.alt), sysid)
     vehicle.core.warm_up()
     server = MavlinkServer(vehicle, links)
     if args.signing_key:
@@ -192,35 +217,51 @@ def run_vehicle(args) -> int:
 
         server.set_signing_key(read_key_file(args.signing_key))
         log.info("MAVLink 2 signing on (key from %s)", args.signing_key)
-    runtime = Runtime(vehicle, server)
+    for link in links:
+        log.info("sysid %d: link %s (%s profile) on local port %d", sysid, link.name, link.profile, link.local_port)
+    log.info(
+        "vehicle sysid %d, controller %s, speed-up %g, parameters %s",
+        sysid,
+        vehicle.core.controller_name,
+        vehicle.speedup,
+        store.path,
+    )
+    if "not used" in msg:
+        server.statustext("warning", msg[:150])
+    return vehicle, server
+
+
+def run_vehicle(args) -> int:
+    logging.basicConfig(
+        level=getattr(logging, args.log_level.upper(), logging.INFO),
+        format="%(asctime)s %(name)s %(levelname)s %(message)s",
+    )
+    count = args.count
+    if not 1 <= count <= 250:
+        raise ValueError(f"--count {count}: must be 1..250")
+    sysid0 = args.sysid if args.sysid is not None else 1 + (args.instance or 0)
+    if not (1 <= sysid0 and sysid0 + count - 1 <= 255):
+        raise ValueError(f"--sysid {sysid0} with --count {count}: system ids must stay within 1..255")
+    home = Home.parse(args.home) if args.home else Home()
+    pairs = [make_vehicle(args, sysid0 + i, i, count, home) for i in range(count)]
+    runtime = Runtime(*pairs[0], more=pairs[1:])
 
     def _stop(signum, frame):
         runtime.stop = True
 
     signal.signal(signal.SIGTERM, _stop)
     signal.signal(signal.SIGINT, _stop)
-    for link in links:
-        log.info("link %s (%s profile) on local port %d", link.name, link.profile, link.local_port)
-    log.info(
-        "vehicle sysid %d, controller %s, speed-up %g, home %.6f,%.6f,%.1f, parameters %s",
-        sysid,
-        vehicle.core.controller_name,
-        vehicle.speedup,
-        home.lat,
-        home.lon,
-        home.alt,
-        store.path,
-    )
-    if "not used" in msg:
-        server.statustext("warning", msg[:150])
+    log.info("%d vehicle(s), home %.6f,%.6f,%.1f", count, home.lat, home.lon, home.alt)
+    first = pairs[0][0]
     try:
         runtime.run(duration=args.duration)
     finally:
-        store.save()
+        for vehicle, server in pairs:
+            vehicle.params.save()
+            for link in server.links:
+                link.close()
         if args.stats:
             with open(args.stats, "w", encoding="utf-8") as f:
-                json.dump(runtime.stats.summary(vehicle.core.t), f, indent=1)
-        for link in links:
-            link.close()
-        log.info("stopped at t = %.2f s; parameters saved to %s", vehicle.core.t, store.path)
+                json.dump({**runtime.stats.summary(first.core.t), "vehicles": count}, f, indent=1)
+        log.info("stopped at t = %.2f s; parameters saved", first.core.t)
     return 0

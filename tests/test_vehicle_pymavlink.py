@@ -449,3 +449,36 @@ def test_bad_parameter_file_falls_back_to_defaults_and_is_kept(tmp_path, content
     assert (tmp_path / "params.json.rejected").read_text() == content
     assert why in veh.output()
     assert json.loads(pf.read_text())["CTL_TYPE"] == 2  # a clean file was written at stop
+
+
+def test_count_runs_several_vehicles_in_one_process(tmp_path):
+    from tests.vehicle_proc import Gcs, VehicleProcess
+
+    g = Gcs()
+    veh = VehicleProcess(tmp_path, [g.port], extra=["--count", "3"])
+    try:
+        seen = set()
+        end = time.monotonic() + 60
+        while len(seen) < 3 and time.monotonic() < end:
+            hb = wait(g.m, "HEARTBEAT", 2)
+            if hb is not None:
+                seen.add(hb.get_srcSystem())
+        assert seen == {1, 2, 3}
+        g.m.mav.command_long_send(2, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+        ack = wait(g.m, "COMMAND_ACK", 3)
+        assert ack is not None and ack.get_srcSystem() == 2 and ack.result == 0
+        armed = {}
+        end = time.monotonic() + 10
+        while len(armed) < 3 and time.monotonic() < end:
+            hb = wait(g.m, "HEARTBEAT", 2)
+            if hb is not None:
+                armed[hb.get_srcSystem()] = bool(hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED)
+        assert armed == {1: False, 2: True, 3: False}
+    finally:
+        assert veh.stop() == 0
+        g.close()
+    assert {p.name for p in tmp_path.glob("params-sys*.json")} == {
+        "params-sys1.json",
+        "params-sys2.json",
+        "params-sys3.json",
+    }
