@@ -8,6 +8,7 @@ frame: x east, y north, z up) for a simulation time ``t``. Plain float math: the
 from __future__ import annotations
 
 import math
+from abc import ABC, abstractmethod
 
 YAW_RATE_AUTO = 0.8  # rad/s, yaw turn rate of automatic moves (PX4's MPC_YAWRAUTO_MAX ≈ 45°/s)
 
@@ -16,17 +17,19 @@ def _wrap(a: float) -> float:
     return (a + math.pi) % (2.0 * math.pi) - math.pi
 
 
-class Motion:
+class Motion(ABC):
     """Base: a reference as a function of time."""
 
+    @abstractmethod
     def fill(self, t: float, out) -> None:
-        raise NotImplementedError
+        """Write the reference at time ``t`` into ``out`` (11 floats)."""
 
     def done(self, t: float) -> bool:
         return True
 
+    @abstractmethod
     def target(self) -> tuple[float, float, float]:
-        raise NotImplementedError
+        """Where this motion ends (m)."""
 
 
 class YawTurn:

@@ -64,7 +64,7 @@ def _mavproxy_script() -> str:
     path = os.pathsep.join([str(Path(sys.executable).parent), os.environ.get("PATH", "")])
     script = shutil.which("mavproxy.py", path=path)
     if script is None:
-        pytest.skip("mavproxy.py is not installed (pip install -e '.[test]')")
+        pytest.fail("mavproxy.py is not installed: install the test extras (pip install -e '.[test]')")
     return script
 
 

@@ -23,11 +23,12 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+# The test extras install mavsdk>=4; a missing or older one is an error here, not a skip.
+import mavsdk  # noqa: E402
 import pytest
 
-mavsdk = pytest.importorskip("mavsdk")
 if int(mavsdk.__version__.split(".")[0]) < 4:  # the 3.x gRPC wrapper has another API (System(port=...))
-    pytest.skip("these tests use the MAVSDK 4 native binding (mavsdk>=4)", allow_module_level=True)
+    raise ImportError(f"these tests need MAVSDK 4 (mavsdk>=4, the test extras), found {mavsdk.__version__}")
 
 from mavsdk import LogLevel, log_subscribe  # noqa: E402
 from mavsdk.asyncio import Autopilot, ComponentType, Configuration, Mavsdk, Vehicle  # noqa: E402

@@ -52,7 +52,8 @@ class Stream:
     count = 1  # messages per send
 
     def build(self, v):
-        raise NotImplementedError
+        """The message to send now, or None for nothing (a subclass gives one or overrides ``messages``)."""
+        return None
 
     def messages(self, v):
         m = self.build(v)
