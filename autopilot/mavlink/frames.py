@@ -134,17 +134,7 @@ def setpoint_from_local_ned(msg, t: float, state):
     if frame not in LOCAL_SETPOINT_FRAMES:
         raise ValueError(f"coordinate_frame {frame} not supported (use MAV_FRAME_LOCAL_NED)")
     pos = _take(mask, (IGNORE_X, IGNORE_Y, IGNORE_Z), ("x", "y", "z"), (msg.x, msg.y, msg.z), LIMIT_POS, "position")
-    vel = _take(
-        mask, (IGNORE_VX, IGNORE_VY, IGNORE_VZ), ("vx", "vy", "vz"), (msg.vx, msg.vy, msg.vz), LIMIT_VEL, "velocity"
-    )
-    acc = _take(
-        mask,
-        (IGNORE_AX, IGNORE_AY, IGNORE_AZ),
-        ("afx", "afy", "afz"),
-        (msg.afx, msg.afy, msg.afz),
-        LIMIT_ACC,
-        "acceleration",
-    )
+    vel, acc = _vel_acc(msg, mask)
     yaw, yaw_rate = _yaws(mask, msg.yaw, msg.yaw_rate)
     here_ned = enu_to_ned(state[0], state[1], state[2])
     if frame in (F_BODY_NED, F_BODY_OFFSET_NED, F_BODY_FRD):
@@ -177,6 +167,13 @@ def setpoint_from_global_int(msg, t: float, home):
     if lat is not None:
         x, y = home.to_local(lat, lon)
     z = None if alt is None else (home.amsl_to_local_z(alt) if frame in _AMSL_FRAMES else home.rel_to_local_z(alt))
+    vel, acc = _vel_acc(msg, mask)
+    yaw, yaw_rate = _yaws(mask, msg.yaw, msg.yaw_rate)
+    return Setpoint(t, (x, y, z), _ned_triplet_to_enu(vel), _ned_triplet_to_enu(acc), yaw, yaw_rate)
+
+
+def _vel_acc(msg, mask):
+    """The velocity and acceleration (NED, None where masked) both setpoint messages carry."""
     vel = _take(
         mask, (IGNORE_VX, IGNORE_VY, IGNORE_VZ), ("vx", "vy", "vz"), (msg.vx, msg.vy, msg.vz), LIMIT_VEL, "velocity"
     )
@@ -188,8 +185,7 @@ def setpoint_from_global_int(msg, t: float, home):
         LIMIT_ACC,
         "acceleration",
     )
-    yaw, yaw_rate = _yaws(mask, msg.yaw, msg.yaw_rate)
-    return Setpoint(t, (x, y, z), _ned_triplet_to_enu(vel), _ned_triplet_to_enu(acc), yaw, yaw_rate)
+    return vel, acc
 
 
 def _yaws(mask, yaw_ned, rate_ned):
