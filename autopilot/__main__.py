@@ -1,4 +1,4 @@
-"""Command line: ``python -m autopilot {bench,analyze}``."""
+"""Command line: ``python -m autopilot [params | analyze | bench | sweep]`` (no command: the vehicle)."""
 
 from __future__ import annotations
 
@@ -160,6 +160,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     b.add_argument("--helix-sensitivity", action="store_true", help="scenario 1's errors for four helix speeds instead")
     b.set_defaults(func=cmd_bench)
+    from .sweep.cli import add_parser as add_sweep
+
+    add_sweep(sub)
     return p
 
 

@@ -7,7 +7,7 @@ import sys
 
 import numpy as np
 
-from autopilot.metrics import path_distance
+from autopilot.metrics import path_distance, track_metrics
 from autopilot.scenarios import make_scenario
 from autopilot.trajectories import make_trajectory
 
@@ -52,35 +52,23 @@ def fly(v: VehicleLink, traj, duration: float | None = None, rate: float = 50.0,
     return {"t": s[:, 0] - t0, "p": s[:, 1:4], "t0": t0}
 
 
+def warm_up_metrics() -> None:
+    """Load the compiled path-distance kernel (see fly_two)."""
+    path_distance(np.zeros((1, 3)), np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]))
+
+
 def metrics(flight: dict, traj, t_transient: float, wind_window=None, recover_tol: float = 0.1) -> dict:
+    """The offline benchmark's metrics (:func:`autopilot.metrics.track_metrics`) from telemetry.
+
+    A recovery must come at least 0.05 s (a few telemetry samples) before the force ends.
+    """
     t, p = flight["t"], flight["p"]
-    e_path = path_distance(p, traj.path())
-    e_time = np.linalg.norm(p - traj.sample(t)[:, 0:3], axis=1)
-    post = t >= t_transient
-    out = {
-        "samples": int(len(t)),
-        "tracking_error": {
-            "mean": float(e_path.mean()),
-            "max": float(e_path.max()),
-            "post_transient_mean": float(e_path[post].mean()) if post.any() else None,
-        },
-        "time_error": {"mean": float(e_time.mean()), "max": float(e_time.max())},
-    }
-    if wind_window:
-        on, off = wind_window
-        during = (t >= on) & (t <= off)
-        last = (t >= off - 10) & (t <= off)
-        above = np.nonzero(during & (e_path >= recover_tol))[0]
-        rec = None
-        if during.any():
-            t_last = t[above[-1]] if above.size else on
-            if t_last < off - 0.05:
-                rec = float(t_last - on)
-        out["wind"] = {
-            "peak_tracking_error": float(e_path[during].max()),
-            "last10s_mean_tracking_error": float(e_path[last].mean()),
-            "recovery_s": rec,
-        }
+    out = {"samples": int(len(t))}
+    out.update(
+        track_metrics(
+            t, p, traj.sample(t)[:, 0:3], traj.path(), 0.05, t_transient, wind_window or None, (), 2.0, recover_tol
+        )
+    )
     return out
 
 

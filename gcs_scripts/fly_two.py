@@ -15,7 +15,7 @@ import threading
 
 from autopilot.trajectories import Helix
 
-from .flights import fly, metrics
+from .flights import fly, metrics, warm_up_metrics
 from .link import ScriptError, VehicleLink, run_main
 
 
@@ -44,6 +44,9 @@ def main(argv=None) -> int:
         except Exception as exc:  # reported below, for both
             errors.append(f"vehicle {links[i].target}: {exc}")
 
+    # Load (or compile) the path-distance kernel now: compiling holds the GIL, and doing it when the
+    # first flight ends would stall the other flight's setpoint stream into an offboard loss.
+    warm_up_metrics()
     threads = [threading.Thread(target=run, args=(i,)) for i in range(2)]
     for th in threads:
         th.start()

@@ -21,7 +21,13 @@ _ROOT = Path(__file__).resolve().parent.parent
 
 
 # Globs (relative to the checkout) of the modules that hold kernels or the constants they read.
-KERNEL_SOURCES = ("sim_bridge/*.py", "autopilot/controllers/*.py", "autopilot/mixer.py", "autopilot/mathutil.py")
+KERNEL_SOURCES = (
+    "sim_bridge/*.py",
+    "autopilot/controllers/*.py",
+    "autopilot/mixer.py",
+    "autopilot/mathutil.py",
+    "autopilot/metrics.py",
+)
 
 
 def kernel_files() -> list[Path]:

@@ -12,15 +12,35 @@ PASSPHRASE = "correct horse battery staple"
 KEY = hashlib.sha256(PASSPHRASE.encode()).digest()
 
 
-def ask(m, timeout=1.5):
-    m.mav.command_long_send(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0)
-    return wait(m, "COMMAND_ACK", timeout, lambda a: a.command == M.MAV_CMD_REQUEST_MESSAGE)
+def drain(m):
+    """Read what telemetry piled up in our socket while the test spoke to the other clients: a full
+    socket drops the answer we are about to ask for."""
+    while m.recv_match(blocking=False) is not None:
+        pass
+
+
+def ask(m, timeout=1.5, tries=3):
+    """REQUEST_MESSAGE and its ACK, asked as a ground station does (drained first, up to 3 tries)."""
+    for _ in range(tries):
+        drain(m)
+        m.mav.command_long_send(
+            1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION, 0, 0, 0, 0, 0, 0
+        )
+        ack = wait(m, "COMMAND_ACK", timeout, lambda a: a.command == M.MAV_CMD_REQUEST_MESSAGE)
+        if ack is not None:
+            return ack
+    return None
 
 
 def param(m, name):
-    m.mav.param_request_read_send(1, 1, name.encode(), -1)
-    p = wait(m, "PARAM_VALUE", 2, lambda p: p.param_id == name)
-    return None if p is None else p.param_value
+    """Read a parameter as a ground station does: drained first, up to 3 tries."""
+    for _ in range(3):
+        drain(m)
+        m.mav.param_request_read_send(1, 1, name.encode(), -1)
+        p = wait(m, "PARAM_VALUE", 2, lambda p: p.param_id == name)
+        if p is not None:
+            return p.param_value
+    return None
 
 
 def test_signing_refuses_unsigned_bad_and_replayed_packets(tmp_path):

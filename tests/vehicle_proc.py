@@ -89,6 +89,11 @@ class Gcs:
         self.m = mavutil.mavlink_connection(
             f"udpin:127.0.0.1:{self.port}", source_system=sysid, source_component=compid, dialect="development"
         )
+        # A ground station reads all the time; a test pauses (a streaming loop, a wait on another
+        # client), and a full default-sized socket (≈ 160 datagrams) then drops the very answer the
+        # test waits for next. Room for several seconds of telemetry instead (the kernel caps it at
+        # net.core.rmem_max).
+        self.m.port.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4 << 20)
 
     def close(self) -> None:
         self.m.close()

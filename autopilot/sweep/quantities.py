@@ -1,0 +1,169 @@
+"""What a study can vary: one table of quantities (name, unit, valid range, default, meaning).
+
+The study loader, the per-flight set-up and ``python -m autopilot sweep --list`` (and so
+``docs/sweep.md``) all read this table. Frames: the paper's, inertial x east, y north,
+z up. A quantity left out of a study keeps its default, which comes from the scenario
+(its wind, its window) or is the nominal value (scale 1, offset 0).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+GROUP_WIND = "wind"
+GROUP_PLANT = "plant (the controllers keep their nominal design)"
+GROUP_START = "initial state"
+GROUP_WEIGHTS = "controller weights (LQR and LQI; PD flights ignore them)"
+GROUP_DESIGN = "controller design (all three)"
+
+
+@dataclass(frozen=True)
+class Quantity:
+    name: str
+    unit: str
+    lo: float
+    hi: float
+    lo_open: bool  # True: the value must be > lo
+    default: str  # how the default is found, for the docs
+    description: str
+    group: str
+
+    def check(self, value: float) -> str | None:
+        """None if ``value`` is allowed, else why not."""
+        if not math.isfinite(value):
+            return "must be a finite number"
+        if (value <= self.lo) if self.lo_open else (value < self.lo):
+            return f"must be {'>' if self.lo_open else '≥'} {self.lo:g} {self.unit}".rstrip()
+        if value > self.hi:
+            return f"must be ≤ {self.hi:g} {self.unit}".rstrip()
+        return None
+
+    def bounds_text(self) -> str:
+        return f"{'(' if self.lo_open else '['}{self.lo:g}, {self.hi:g}]"
+
+
+def _q(name, unit, lo, hi, default, description, group, lo_open=False):
+    return Quantity(name, unit, float(lo), float(hi), lo_open, default, description, group)
+
+
+_SCALE = dict(lo=0.0, hi=100.0, lo_open=True)
+QUANTITIES = {
+    q.name: q
+    for q in (
+        _q(
+            "wind_force",
+            "N",
+            0,
+            50,
+            "the scenario's (3.54 N for `wind`, else 0)",
+            "magnitude of the constant external force",
+            GROUP_WIND,
+        ),
+        _q(
+            "wind_direction",
+            "deg",
+            -360,
+            360,
+            "the scenario's (−45° for `wind`, else 0)",
+            "horizontal direction the force pushes toward, counter-clockwise from +x (0 = east, 90 = north)",
+            GROUP_WIND,
+        ),
+        _q(
+            "wind_elevation",
+            "deg",
+            -90,
+            90,
+            "0",
+            "angle of the force above the horizontal plane (+ pushes up)",
+            GROUP_WIND,
+        ),
+        _q(
+            "wind_start",
+            "s",
+            0,
+            3600,
+            "the scenario's (15 s for `wind`, else 0)",
+            "the force acts from this time",
+            GROUP_WIND,
+        ),
+        _q(
+            "wind_end",
+            "s",
+            0,
+            3600,
+            "the scenario's (45 s for `wind`, else the end of the flight)",
+            "the force acts until this time (wind_start ≤ t < wind_end)",
+            GROUP_WIND,
+        ),
+        _q("mass_scale", "", "0", 10, "1", "plant mass / nominal 0.65 kg", GROUP_PLANT, lo_open=True),
+        _q(
+            "inertia_scale",
+            "",
+            default="1",
+            description="Ixx, Iyy and Izz / nominal, all three",
+            group=GROUP_PLANT,
+            **_SCALE,
+        ),
+        _q(
+            "ixx_scale", "", default="1", description="Ixx / nominal (times inertia_scale)", group=GROUP_PLANT, **_SCALE
+        ),
+        _q(
+            "iyy_scale", "", default="1", description="Iyy / nominal (times inertia_scale)", group=GROUP_PLANT, **_SCALE
+        ),
+        _q(
+            "izz_scale", "", default="1", description="Izz / nominal (times inertia_scale)", group=GROUP_PLANT, **_SCALE
+        ),
+        _q("offset_x", "m", -100, 100, "0", "initial position − the trajectory's start, x (east)", GROUP_START),
+        _q("offset_y", "m", -100, 100, "0", "initial position − the trajectory's start, y (north)", GROUP_START),
+        _q(
+            "offset_z",
+            "m",
+            -100,
+            100,
+            "0",
+            "initial position − the trajectory's start, z (up; not below the ground)",
+            GROUP_START,
+        ),
+        _q("offset_yaw", "deg", -180, 180, "0", "initial yaw − the trajectory's start yaw", GROUP_START),
+        _q("q_pos_scale", "", default="1", description="multiplies Q's x, y, z weights", group=GROUP_WEIGHTS, **_SCALE),
+        _q(
+            "q_vel_scale", "", default="1", description="multiplies Q's velocity weights", group=GROUP_WEIGHTS, **_SCALE
+        ),
+        _q(
+            "q_att_scale",
+            "",
+            default="1",
+            description="multiplies Q's roll, pitch, yaw weights",
+            group=GROUP_WEIGHTS,
+            **_SCALE,
+        ),
+        _q(
+            "q_rate_scale",
+            "",
+            default="1",
+            description="multiplies Q's body-rate weights",
+            group=GROUP_WEIGHTS,
+            **_SCALE,
+        ),
+        _q(
+            "qi_scale",
+            "",
+            default="1",
+            description="multiplies LQI's integral weights Q_i (LQI only)",
+            group=GROUP_WEIGHTS,
+            **_SCALE,
+        ),
+        _q("r_scale", "", default="1", description="multiplies R", group=GROUP_WEIGHTS, **_SCALE),
+        _q(
+            "max_tilt",
+            "deg",
+            0,
+            80,
+            "34.38 (0.6 rad)",
+            "tilt limit of the position loop (PD's commanded tilt, LQR's and LQI's implied tilt), per axis",
+            GROUP_DESIGN,
+            lo_open=True,
+        ),
+    )
+}
