@@ -150,7 +150,11 @@ def track_metrics(
             w = (t >= tc) & (t <= tc + corner_window)
             if w.any():
                 over.append(float(e_path[w].max()))
-        out["corners"] = {"count": len(over), "max_overshoot": max(over), "mean_overshoot": float(np.mean(over))}
+        out["corners"] = {  # a flight that ends before the first corner has none to measure
+            "count": len(over),
+            "max_overshoot": max(over) if over else None,
+            "mean_overshoot": float(np.mean(over)) if over else None,
+        }
     return out
 
 

@@ -100,6 +100,40 @@ BAD = [
     ("[study]\nscenario = 'helix'\nduration = 'long'\n", 3, "study.duration", "number"),
     ("[study]\nscenario = 'helix'\nsamples = 2000000\n", 3, "study.samples", "limit"),
     ("[study\nscenario = 1\n", 1, "", "TOML syntax error"),
+    ("[study]\nscenario = 'helix'\n[vary]\nwind_force = 1" + "9" * 400 + "\n", 4, "vary.wind_force", "finite"),
+    (
+        "[study]\nscenario = 'helix'\n[vary]\nwind_force = { min = 0, max = 1, steps = 1000000000 }\n",
+        4,
+        "steps",
+        "limit",
+    ),
+    (
+        "[study]\nscenario = 'helix'\n[vary]\n"
+        + "".join(
+            f"{q} = {{ min = 0, max = 1, steps = 65536 }}\n" for q in ("offset_x", "offset_y", "offset_z", "wind_force")
+        ),
+        4,
+        "vary.offset_x",
+        "limit",
+    ),
+    ('[study]\ndescription = """\nscenario = "x"\n[vary]\n"""\nscenario = "helx"\n', 6, "study.scenario", "helx"),
+    ('[study]\nscenario = "helix"\n[vary]\n"wind\\u005fforce" = 99\n', 4, "vary.wind_force", "≤ 50"),
+    ("[study]\nscenario = 'helix'\n[vary.wind_force.min]\nx = 1\n", 3, "vary.wind_force", "min"),
+    ("[study]\ndescription = 'a\u2028b'\nscenario = 'helix'\n[vary]\nwind_force = 99\n", 5, "vary.wind_force", "≤"),
+    ("[study]\nscenario = 'helix'\n[vary]\nwind_direction = [0, 90]\n", 4, "vary.wind_direction", "0 N"),
+    ("[study]\nscenario = 'wind'\n[vary]\nwind_end = [40, 70]\n", 4, "vary.wind_end", "after the end"),
+    (
+        "[study]\nscenario = 'helix'\nduration = 3\nmetrics = ['post_transient_error']\n",
+        4,
+        "study.metrics",
+        "transient",
+    ),
+    (
+        "[study]\nscenario = 'letters'\nduration = 1.5\nmetrics = ['corner_max_overshoot']\n",
+        4,
+        "study.metrics",
+        "corner",
+    ),
 ]
 
 
@@ -121,6 +155,21 @@ def test_yaml_study_errors_name_the_line(tmp_path):
     study = write(tmp_path, "study:\n  scenario: wind\nvary:\n  mass_scale:\n    min: 0.8\n    maxx: 1.2\n", "s.yaml")
     with pytest.raises(StudyError, match=r"s\.yaml:6: vary\.mass_scale\.maxx: unknown key; did you mean 'max'"):
         load_study(study)
+
+
+@pytest.mark.parametrize(
+    ("text", "line", "key"),
+    [
+        ("study:\n  scenario: helix\nvary:\n  wind_force: 1\n  wind_force: 99\n", 5, "wind_force"),
+        ("study: &a\n  scenario: helix\n  x: *a\n", 1, "YAML syntax error: found unconstructable recursive"),
+        ("study:\n  scenario: helix\nvary:\n  wind_force: 1e9\n", 4, "vary.wind_force"),
+    ],
+)
+def test_yaml_duplicates_anchors_and_exponents(tmp_path, text, line, key):
+    study = write(tmp_path, text, "s.yaml")
+    with pytest.raises(StudyError) as err:
+        load_study(study)
+    assert str(err.value).startswith(f"{study}:{line}: {key}"), str(err.value)
 
 
 def test_yaml_and_toml_give_the_same_plan(tmp_path):
@@ -349,3 +398,32 @@ def test_chunks_stay_small_for_long_flights():
     long = chunked(flights, 2, steps=720_000)  # an hour at 5 ms: 17 MB of positions per flight
     assert max(len(c) for c in long) == 3 and sum(len(c) for c in long) == 1000
     assert [f for c in long for f in c] == flights
+
+
+def test_short_letters_flight_without_corners_flies(tmp_path):
+    st = load_study(write(tmp_path, "[study]\nscenario = 'letters'\nduration = 1.5\n[vary]\ncontroller = 'pd'\n"))
+    (row,) = run_study(st, LocalEngine(1))
+    assert row["ok"] and row["flown_s"] == 1.5 and math.isfinite(row["mean_error"])
+
+
+@pytest.mark.parametrize(
+    ("args", "words"),
+    [
+        (["--workers", "0"], "--workers 0: need at least 1"),
+        (["--engine", "spark"], "--engine 'spark'"),
+        (["--engine", "local", "--scheduler", "tcp://127.0.0.1:1"], "--scheduler is for --engine dask"),
+        (["--out", "x.csv", "--format", "parquet"], "does not match"),
+    ],
+)
+def test_bad_options_are_refused_before_any_flight(tmp_path, capsys, args, words):
+    study = write(tmp_path, SMALL)
+    assert main(["sweep", str(study), "--check", *args]) == 2
+    assert words in capsys.readouterr().err
+
+
+def test_out_that_cannot_be_written_is_refused_before_any_flight(tmp_path, capsys):
+    study = write(tmp_path, SMALL)
+    (tmp_path / "afile").write_text("x")
+    assert main(["sweep", str(study), "--out", str(tmp_path / "afile" / "sub")]) == 2
+    assert "is not a folder" in capsys.readouterr().err
+    assert "sweep:" not in capsys.readouterr().err  # no progress: nothing flew

@@ -40,17 +40,42 @@ def reference_tables() -> str:
     return "\n".join(lines)
 
 
-def output_paths(out: str | None, name: str, fmt: str) -> tuple[Path, str]:
-    """(results file, prefix of the other files) for ``--out``.
+OUTPUTS = ("summary.md", "summary.json", "distributions.png", "error_vs_varied.png")
+
+
+def output_paths(out: str | None, name: str, fmt: str | None) -> tuple[Path, str]:
+    """(results file, prefix of the other files) for ``--out``; raises ValueError if it cannot be written.
 
     ``--out DIR`` (default ``sweep-<name>``): DIR/results.<fmt>, DIR/summary.md, ...
     ``--out FILE.parquet`` or ``FILE.csv``: that file, and FILE_summary.md, ... beside it.
+    Checked before any flight, created after the last.
     """
-    if out and Path(out).suffix in (".parquet", ".csv"):
-        p = Path(out)
-        return p, str(p.with_suffix("")) + "_"
-    folder = Path(out or "sweep-" + re.sub(r"[^\w.-]+", "_", name))
-    return folder / f"results.{fmt}", str(folder) + os.sep
+    suffix = Path(out).suffix.lower() if out else ""
+    if suffix in (".parquet", ".csv"):
+        if fmt and fmt != suffix[1:]:
+            raise ValueError(f"--format {fmt} does not match --out {out}")
+        results, prefix, folder = Path(out), str(Path(out).with_suffix("")) + "_", Path(out).parent
+    else:
+        folder = Path(out or "sweep-" + re.sub(r"[^\w.-]+", "_", name))
+        results, prefix = folder / f"results.{fmt or 'parquet'}", str(folder) + os.sep
+    existing = folder
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if not existing.is_dir():
+        raise ValueError(f"--out {out}: {existing} is not a folder")
+    if not os.access(existing, os.W_OK):
+        raise ValueError(f"--out {out}: cannot write in {existing}")
+    if results.is_dir():
+        raise ValueError(f"--out {out}: {results} is a folder")
+    return results, prefix
+
+
+def clear_outputs(prefix: str) -> None:
+    """Remove the files an earlier sweep left at ``prefix``, so that none is mistaken for this one's."""
+    for name in ("results.parquet", "results.csv") if prefix.endswith(os.sep) else ():
+        Path(prefix + name).unlink(missing_ok=True)
+    for name in OUTPUTS:
+        Path(prefix + name).unlink(missing_ok=True)
 
 
 def cmd_sweep(args) -> int:
@@ -61,6 +86,15 @@ def cmd_sweep(args) -> int:
         raise ValueError("sweep needs a study file (see --list for what it may hold, docs/sweep.md for examples)")
     study = load_study(args.study)  # every check happens here, before any flight
     results_path, prefix = output_paths(args.out, study.name, args.format)
+    from .engines import ENGINES
+
+    engine_name = args.engine or ("dask" if args.scheduler else "local")  # a scheduler means Dask
+    if engine_name not in ENGINES:
+        raise ValueError(f"--engine {args.engine!r}: choose one of {', '.join(ENGINES)}")
+    if args.scheduler and engine_name != "dask":
+        raise ValueError("--scheduler is for --engine dask")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers {args.workers}: need at least 1")
     print(
         f"study {study.name!r} ({study.source}): scenario {study.scenario}, {study.sampling} sampling, "
         f"{study.n_conditions} conditions × {len(study.controllers)} controllers = {study.n_flights} flights",
@@ -75,8 +109,7 @@ def cmd_sweep(args) -> int:
     from .run import Progress, run_study
 
     try:
-        name = args.engine or ("dask" if args.scheduler else "local")  # a scheduler means Dask
-        engine = make_engine(name, args.scheduler, args.workers, args.timeout)
+        engine = make_engine(engine_name, args.scheduler, args.workers, args.timeout)
     except EngineError as exc:
         print(f"error: {exc}; nothing was flown", file=sys.stderr)
         return 2
@@ -95,6 +128,7 @@ def cmd_sweep(args) -> int:
         print(f"\ninterrupted after {done} of {study.n_flights} flights; nothing was written", file=sys.stderr)
         return 130
     results_path.parent.mkdir(parents=True, exist_ok=True)
+    clear_outputs(prefix)
     results = write_results(rows, study, results_path)
     summary = summarize(rows, study)
     summary["run"] = {"engine": engine.describe(), "wall_s": round(wall, 2), "flights_per_s": len(rows) / wall}
@@ -143,7 +177,9 @@ def add_parser(sub) -> None:
         help="output folder (default: sweep-<study name>), or a results file FILE.parquet / FILE.csv with the "
         "summary and plots beside it",
     )
-    s.add_argument("--format", choices=("parquet", "csv"), default="parquet", help="results table (default parquet)")
+    s.add_argument(
+        "--format", choices=("parquet", "csv"), help="results table (default parquet, or --out FILE's suffix)"
+    )
     s.add_argument("--no-plots", action="store_true", help="skip the plots")
     s.add_argument("--check", action="store_true", help="check the study file and print its plan; fly nothing")
     s.add_argument("--quiet", action="store_true", help="no progress lines")

@@ -59,7 +59,7 @@ class LocalEngine(Engine):
     name = "local"
 
     def __init__(self, workers: int | None = None) -> None:
-        self.workers = int(workers or cores())
+        self.workers = cores() if workers is None else int(workers)
         if self.workers < 1:
             raise ValueError(f"--workers {workers}: need at least 1")
 
@@ -104,7 +104,7 @@ class DaskEngine(Engine):
                 raise EngineError(f"the Dask scheduler at {scheduler} has no workers (waited {timeout:g} s)") from None
             self.workers = len(self.client.scheduler_info(n_workers=-1)["workers"])
         else:
-            self.workers = int(workers or cores())
+            self.workers = cores() if workers is None else int(workers)
             if self.workers < 1:
                 raise ValueError(f"--workers {workers}: need at least 1")
             import logging

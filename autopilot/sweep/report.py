@@ -34,7 +34,7 @@ def write_results(rows: list[dict], study: Study, path: Path) -> Path:
     """Write the table as Parquet or CSV, by ``path``'s suffix."""
     path = Path(path)
     cols = columns(study)
-    if path.suffix == ".parquet":
+    if path.suffix.lower() == ".parquet":
         import pyarrow as pa
         import pyarrow.parquet as pq
 
@@ -44,7 +44,7 @@ def write_results(rows: list[dict], study: Study, path: Path) -> Path:
         meta = {b"study": json.dumps(study.describe()).encode(), b"study_file": study.text.encode()}
         table = pa.table(arrays).replace_schema_metadata(meta)
         pq.write_table(table, path)
-    elif path.suffix == ".csv":
+    elif path.suffix.lower() == ".csv":
         with open(path, "w", newline="", encoding="utf-8") as f:
             w = csv.writer(f)
             w.writerow(cols)
@@ -64,7 +64,7 @@ def _cell(v):
 def read_results(path) -> list[dict]:
     """Read a table written by :func:`write_results` back into rows."""
     path = Path(path)
-    if path.suffix == ".parquet":
+    if path.suffix.lower() == ".parquet":
         import pyarrow.parquet as pq
 
         table = pq.read_table(path).to_pydict()

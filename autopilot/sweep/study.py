@@ -93,6 +93,11 @@ class Axis:
         return vals[np.minimum((u * len(vals)).astype(np.int64), len(vals) - 1)]
 
     @property
+    def count(self) -> int:
+        """How many values the axis gives on a grid."""
+        return (self.steps or 1) if self.kind == "range" else len(self.values)
+
+    @property
     def extremes(self) -> tuple[float, float]:
         return float(min(self.values)), float(max(self.values))
 
@@ -122,8 +127,8 @@ class Study:
 
     @property
     def n_conditions(self) -> int:
-        if self.sampling == "grid":
-            return int(np.prod([len(a.grid()) for a in self.axes])) if self.axes else 1
+        if self.sampling == "grid":  # Python integers: a large grid must not wrap around
+            return math.prod(a.count for a in self.axes)
         return int(self.samples)
 
     @property
@@ -221,8 +226,12 @@ class _Checker:
         ok = isinstance(value, int) if integer else isinstance(value, (int, float))
         if isinstance(value, bool) or not ok:
             self.fail(path, f"must be {'an integer' if integer else 'a number'}, got {value!r}")
-        if not math.isfinite(value):
-            self.fail(path, f"must be finite, got {value!r}")
+        try:
+            finite = math.isfinite(value)
+        except OverflowError:  # an integer beyond any float
+            finite = False
+        if not finite:
+            self.fail(path, f"must be a finite number of sensible size, got {str(value)[:20]}")
         return value if integer else float(value)
 
 
@@ -246,7 +255,9 @@ def _parse(path: Path, text: str) -> tuple[dict, dict]:
         import yaml
 
         try:
-            data = yaml.safe_load(text)
+            data = yaml.load(text, Loader=_yaml_loader())
+        except _DuplicateKey as exc:
+            raise StudyError(f"{path}:{exc.line}: {exc.key}: given twice") from None
         except yaml.YAMLError as exc:
             mark = getattr(exc, "problem_mark", None)
             where = f"{path}:{mark.line + 1}" if mark else str(path)
@@ -255,11 +266,47 @@ def _parse(path: Path, text: str) -> tuple[dict, dict]:
     raise StudyError(f"{path}: a study file must end in .toml, .yaml or .yml")
 
 
+class _DuplicateKey(Exception):
+    def __init__(self, key: str, line: int) -> None:
+        super().__init__(key)
+        self.key, self.line = key, line
+
+
+def _yaml_loader():
+    """PyYAML's safe loader, refusing a key given twice (as TOML does) and reading 1e-3 as a number
+    (YAML 1.1, which PyYAML follows, wants 1.0e-3)."""
+    import re
+
+    import yaml
+
+    class Loader(yaml.SafeLoader):
+        pass
+
+    def mapping(loader, node, deep=False):
+        seen = set()
+        for key_node, _ in node.value:
+            key = loader.construct_object(key_node, deep=deep)
+            if key in seen:
+                raise _DuplicateKey(str(key), key_node.start_mark.line + 1)
+            seen.add(key)
+        return loader.construct_mapping(node, deep=deep)
+
+    Loader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, mapping)
+    Loader.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+        list("-+0123456789"),
+    )
+    return Loader
+
+
 def load_study(path) -> Study:
     """Read and check a study file (see the module docstring); raises StudyError."""
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError as exc:
+        raise StudyError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
     except OSError as exc:
         raise StudyError(f"{path}: cannot read the study file: {exc.strerror or exc}") from None
     data, lines = _parse(path, text)
@@ -277,7 +324,7 @@ def check_study(data, lines: dict, source: str, text: str = "") -> Study:
     st = data.get("study")
     if not isinstance(st, dict):
         ck.fail(("study",), "missing table [study] (it needs at least scenario = ...)")
-    vary = data.get("vary", {})
+    vary = data.get("vary") or {}  # an empty YAML mapping reads as None
     if not isinstance(vary, dict):
         ck.fail(("vary",), "must be a table of quantities")
 
@@ -309,7 +356,7 @@ def check_study(data, lines: dict, source: str, text: str = "") -> Study:
         ck.fail(("study", "duration"), f"{duration:g} s is shorter than one step of {dt:g} s")
 
     samples = st.get("samples")
-    sampling = st.get("sampling", "grid" if samples is None else "random")
+    sampling = st.get("sampling", "grid" if samples is None else "random").lower()
     if sampling not in SAMPLINGS:
         ck.fail(("study", "sampling"), f"unknown sampling {sampling!r}; known: {', '.join(SAMPLINGS)}")
     if sampling == "grid" and samples is not None:
@@ -332,14 +379,14 @@ def check_study(data, lines: dict, source: str, text: str = "") -> Study:
 
     defaults = {name: 0.0 for name in QUANTITIES}
     defaults.update({n: 1.0 for n in QUANTITIES if n.endswith("_scale")})
-    defaults["wind_end"] = duration
+    defaults["wind_end"] = duration  # (with a scenario's window: that window, within the flight)
     defaults["max_tilt"] = math.degrees(0.6)  # the controllers' default (autopilot.controllers)
     if sc.wind_window is not None:
         vec = sc.disturbance.vector
         defaults["wind_force"] = float(np.linalg.norm(vec))
         defaults["wind_direction"] = math.degrees(math.atan2(vec[1], vec[0]))
         defaults["wind_elevation"] = math.degrees(math.atan2(vec[2], math.hypot(vec[0], vec[1])))
-        defaults["wind_start"], defaults["wind_end"] = sc.wind_window
+        defaults["wind_start"], defaults["wind_end"] = sc.wind_window[0], min(sc.wind_window[1], duration)
 
     def extremes(name):
         return by_name[name].extremes if name in by_name else (defaults[name], defaults[name])
@@ -376,8 +423,20 @@ def check_study(data, lines: dict, source: str, text: str = "") -> Study:
             f"down to {extremes('offset_z')[0]:g} m would start below the ground (the start is {z0:g} m up)",
         )
 
+    if "wind_end" in by_name and extremes("wind_end")[1] > duration:
+        ck.fail(
+            ("vary", "wind_end"),
+            f"up to {extremes('wind_end')[1]:g} s, after the end of the flight ({duration:g} s)",
+        )
+    has_wind = extremes("wind_force")[1] > 0.0
+    for name in ("wind_direction", "wind_elevation", "wind_start", "wind_end"):
+        if name in by_name and not has_wind:
+            ck.fail(
+                ("vary", name),
+                "sets the force, but the force is 0 N in every flight: set wind_force (or use scenario 'wind')",
+            )
+
     metrics = tuple(st.get("metrics", DEFAULT_METRICS))
-    has_wind = sc.wind_window is not None or "wind_force" in by_name
     for name in metrics:
         if name not in METRICS:
             near = difflib.get_close_matches(name, list(METRICS), n=1)
@@ -388,6 +447,17 @@ def check_study(data, lines: dict, source: str, text: str = "") -> Study:
             ck.fail(("study", "metrics"), f"metric {name!r} needs a force: use scenario 'wind' or vary wind_force")
         if needs == NEEDS_CORNERS and not len(sc.trajectory.corners):
             ck.fail(("study", "metrics"), f"metric {name!r} needs a path with corners (scenario 'letters')")
+        if needs == NEEDS_CORNERS and sc.trajectory.corners[0] >= duration:
+            ck.fail(
+                ("study", "metrics"),
+                f"metric {name!r}: the flight ({duration:g} s) ends before the first corner "
+                f"({sc.trajectory.corners[0]:g} s)",
+            )
+        if name == "post_transient_error" and duration <= sc.t_transient:
+            ck.fail(
+                ("study", "metrics"),
+                f"metric {name!r} needs a flight longer than the start transient ({sc.t_transient:g} s)",
+            )
     if len(set(metrics)) != len(metrics):
         ck.fail(("study", "metrics"), "lists a metric twice")
 
@@ -409,7 +479,8 @@ def check_study(data, lines: dict, source: str, text: str = "") -> Study:
         description=st.get("description", ""),
     )
     if study.n_flights > MAX_FLIGHTS:
-        what = ("study", "samples") if sampling != "grid" else ("vary",)
+        biggest = max(axes, key=lambda a: a.count).name if axes else "controller"
+        what = ("study", "samples") if sampling != "grid" else ("vary", biggest)
         ck.fail(what, f"{study.n_flights:,} flights is more than the limit of {MAX_FLIGHTS:,}")
     return study
 
@@ -475,6 +546,8 @@ def _axis(ck: _Checker, name: str, spec, sampling: str) -> Axis:
             steps = ck.number((*path, "steps"), steps, integer=True)
             if steps < 1 or (steps == 1 and lo != hi):
                 ck.fail((*path, "steps"), f"{steps}: need at least 2 steps from {lo:g} to {hi:g}")
+            if steps > MAX_FLIGHTS:
+                ck.fail((*path, "steps"), f"{steps:,} is more than the limit of {MAX_FLIGHTS:,} flights")
     elif steps is not None:
         ck.fail((*path, "steps"), f"steps is for grid sampling; {sampling} sampling draws samples values")
     return Axis(name, "range", (lo, hi), steps)
