@@ -9,6 +9,7 @@ paper's z-up frame by :mod:`autopilot.mavlink.frames`, the project's one convers
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import math
 import os
@@ -120,7 +121,14 @@ class VehicleLink:
         self.ref = (NAN, NAN, NAN)  # what the script is flying, for the CSV
         self.samples: list[tuple] = []  # (t, x, y, z) of every LOCAL_POSITION_NED
         self.pending: dict[str, float] = {}  # parameter sets sent without waiting, not yet echoed
-        self._wait_heartbeat(timeout)
+        try:
+            self._wait_heartbeat(timeout)
+        except ScriptError:  # no vehicle: leave no empty logs behind
+            self.close()
+            for path in (self.tlog_path, self.csv_path) if log_dir else ():
+                with contextlib.suppress(OSError):
+                    os.remove(path)
+            raise
         sp = self.get_param("SIM_SPEEDUP", required=False)
         if sp:
             self.speedup = float(sp)

@@ -164,12 +164,15 @@ def test_two_instances_fly_at_once_without_crosstalk(tmp_path):
         (("fly_trajectory", "--url", "tcp:256.1.1.1:5760", "--connect-timeout", "2"), "cannot open"),
     ],
 )
-def test_unreachable_vehicle_fails_fast_and_clearly(args, words):
+def test_unreachable_vehicle_fails_fast_and_clearly(args, words, tmp_path):
     args = [a.format(free=free_udp_port()) for a in args]
+    if args[0] == "fly_trajectory":
+        args += ["--log-dir", str(tmp_path / "logs")]
     t0 = time.monotonic()
     p = script(*args, timeout=60)
     assert p.returncode != 0 and words in p.stderr and "Traceback" not in p.stderr
     assert time.monotonic() - t0 < 30
+    assert not list(tmp_path.glob("logs/*")), "a failed connection left logs behind"
 
 
 def test_refusals_are_reported_with_the_reason(vehicle, tmp_path):
