@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import os
+import signal
 import subprocess
 import sys
 import time
@@ -300,8 +303,20 @@ def _dask_cluster(port: int):
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
         cwd=ROOT,
+        start_new_session=True,  # its own process group: the nanny and the worker it starts
     )
     return sched, worker
+
+
+def _stop_all(procs):
+    for p in procs:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(p.pid, signal.SIGKILL) if p.args[1] == "worker" else p.terminate()
+    for p in procs:
+        try:
+            p.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            p.kill()
 
 
 def test_cli_on_a_running_dask_cluster_matches_the_local_run(tmp_path):
@@ -346,13 +361,35 @@ def test_cli_on_a_running_dask_cluster_matches_the_local_run(tmp_path):
         b = read_results(tmp_path / "dask" / "flights.csv")  # --out FILE: the summary beside it
         assert same_rows(a, b) and (tmp_path / "dask" / "flights_summary.md").is_file()
     finally:
-        for p in procs:
-            p.terminate()
-        for p in procs:
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                p.kill()
+        _stop_all(procs)
+
+
+def test_a_cluster_that_loses_its_workers_fails_the_sweep_clearly(tmp_path):
+    """The only worker is killed mid-study: the sweep stops with the reason instead of waiting for ever."""
+    study = write(tmp_path, SMALL.replace("samples = 4", "samples = 200").replace("duration = 18", "duration = 30"))
+    port = free_tcp_port()
+    procs, run = _dask_cluster(port), None
+    try:
+        run = subprocess.Popen(
+            [sys.executable, "-m", "autopilot", "sweep", str(study), "--scheduler", f"tcp://127.0.0.1:{port}"]
+            + ["--timeout", "15", "--out", str(tmp_path / "o")],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for line in run.stderr:  # wait for the first finished chunk, then take the worker away
+            if line.startswith("sweep: ") and not line.startswith("sweep: 0/"):
+                break
+        os.killpg(procs[1].pid, signal.SIGKILL)
+        out, err = run.communicate(timeout=120)
+        assert run.returncode == 2, err
+        assert "the Dask cluster has had no workers" in err and "Traceback" not in err
+        assert not (tmp_path / "o").exists()
+    finally:
+        if run is not None and run.poll() is None:
+            run.kill()
+        _stop_all(procs)
 
 
 def test_unreachable_scheduler_fails_fast_and_clearly(tmp_path):

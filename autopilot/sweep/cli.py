@@ -169,7 +169,8 @@ def add_parser(sub) -> None:
         type=float,
         default=10.0,
         metavar="S",
-        help="with --scheduler: how long to wait for the scheduler and a first worker (default 10 s)",
+        help="with --engine dask: how long to wait for the scheduler and a first worker, and how long a "
+        "cluster may be without any worker before the sweep stops (default 10 s)",
     )
     s.add_argument(
         "--out",

@@ -91,7 +91,7 @@ class DaskEngine(Engine):
             from dask.distributed import Client, LocalCluster
         except ImportError as exc:  # pragma: no cover - dask is a dependency
             raise EngineError(f"--engine dask needs dask.distributed ({exc}); pip install 'dask[distributed]'") from exc
-        self.scheduler, self.cluster = scheduler, None
+        self.scheduler, self.cluster, self.timeout = scheduler, None, float(timeout)
         if scheduler:
             try:
                 self.client = Client(scheduler, timeout=f"{timeout:g}s")
@@ -123,17 +123,29 @@ class DaskEngine(Engine):
         return f"dask ({where}), {self.workers} worker{'s' if self.workers != 1 else ''}"
 
     def run(self, fn, spec, chunks):
-        from dask.distributed import as_completed as dask_completed
+        from dask.distributed import wait
 
         futures = [self.client.submit(fn, spec, chunk, pure=False) for chunk in chunks]
+        pending = futures
         try:
-            for fut in dask_completed(futures):
+            while pending:
                 try:
-                    yield fut.result()
-                except ModuleNotFoundError as exc:
-                    raise EngineError(
-                        f"a Dask worker cannot import {exc.name!r}: every worker needs quadsim-autopilot installed"
-                    ) from None
+                    done, pending = wait(pending, timeout=self.timeout, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    # Slow chunks are fine; a cluster with no worker left would wait for ever.
+                    if not self.client.scheduler_info(n_workers=-1)["workers"]:
+                        raise EngineError(
+                            f"the Dask cluster has had no workers for {self.timeout:g} s; the study was not finished"
+                        ) from None
+                    continue
+                pending = list(pending)
+                for fut in done:
+                    try:
+                        yield fut.result()
+                    except ModuleNotFoundError as exc:
+                        raise EngineError(
+                            f"a Dask worker cannot import {exc.name!r}: every worker needs this project installed"
+                        ) from None
         finally:
             self.client.cancel(futures)
 
