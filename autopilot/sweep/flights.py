@@ -80,7 +80,6 @@ def fly_chunk(spec: dict, flights: list) -> list[dict]:
     from sim_bridge.batch import simulate_batch
     from sim_bridge.simulation import initial_state
 
-    numba.set_num_threads(1)  # the engines parallelise across chunks, one core each
     sc, path, tree = _scenario(spec["scenario"])
     traj, dt, duration = sc.trajectory, spec["dt"], spec["duration"]
     rows, ctls, plants, x0s, winds, windows, flying = [], [], [], [], [], [], []
@@ -104,9 +103,14 @@ def fly_chunk(spec: dict, flights: list) -> list[dict]:
         windows.append((v["wind_start"], v["wind_end"]))
         flying.append(row)
     if flying:
-        t, pos, status, done = simulate_batch(
-            traj, ctls, plants, np.array(x0s), duration, dt, np.array(winds), np.array(windows)
-        )
+        threads = numba.get_num_threads()
+        numba.set_num_threads(1)  # the engines parallelise across chunks, one core each
+        try:
+            t, pos, status, done = simulate_batch(
+                traj, ctls, plants, np.array(x0s), duration, dt, np.array(winds), np.array(windows)
+            )
+        finally:
+            numba.set_num_threads(threads)  # leave the caller's setting as it was
         p_ref = traj.sample(t)[:, 0:3]
         for i, row in enumerate(flying):
             row["flown_s"] = float(done[i] * dt)
