@@ -161,7 +161,8 @@ QUANTITIES = {
             0,
             80,
             "34.38 (0.6 rad)",
-            "tilt limit of the position loop (PD's commanded tilt, LQR's and LQI's implied tilt), per axis",
+            "tilt limit of the position loop, per axis (PD's commanded tilt, LQR's and LQI's implied tilt; the "
+            "vehicle's CTL_MAX_TILT)",
             GROUP_DESIGN,
             lo_open=True,
         ),
