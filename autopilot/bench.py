@@ -7,7 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.simulation import DEFAULT_DT, SimResult, simulate
+from autopilot.simulation import DEFAULT_DT, SimResult, simulate
 from sim_bridge.vehicle import VehicleParams
 
 from .controllers import CONTROLLERS, make_controller
@@ -127,39 +127,48 @@ def to_json(cells: list[Cell]) -> dict:
     }
 
 
-def speed(repeats: int = 5, scenario: str = "helix") -> dict:
+def speed(repeats: int = 5, scenario: str = "helix", world: str = "paper") -> dict:
     """Closed-loop speed, single vehicle: simulated seconds per wall second per controller.
 
-    Two paths: the compiled offline loop, and one ``closed_loop_step`` call per step from
-    Python (what the real-time vehicle does). Best of ``repeats``; compile time excluded.
+    Two paths: the compiled offline loop, and one ``sitl_step`` call per step from Python
+    (what the real-time vehicle does). Best of ``repeats``; compile time and the estimator's
+    pre-roll excluded.
     """
-    from sim_bridge.clock import closed_loop_step
+    from autopilot.loop import LEVEL_POSITION, sitl_step
+    from autopilot.simulation import Setup, initial_state
 
     sc = make_scenario(scenario)
     vehicle = VehicleParams()
-    vp = vehicle.to_array()
     out = {}
     for name in CONTROLLERS:
         ctl = make_controller(name, vehicle)
-        simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=1.0)  # compile / warm up
+        simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=1.0, world=world, preroll=0.1)  # compile
         best = np.inf
         for _ in range(repeats):
+            setup_s = time.perf_counter()
+            Setup(vehicle, initial_state(sc.trajectory), world, preroll=None)
+            setup_s = time.perf_counter() - setup_s
             t0 = time.perf_counter()
-            res = simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=sc.duration)
-            best = min(best, time.perf_counter() - t0)
+            res = simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=sc.duration, world=world)
+            best = min(best, time.perf_counter() - t0 - setup_s)
         steps = res.steps
         # Per-step calls from Python, 2 s of flight.
         n = int(2.0 / DEFAULT_DT)
         refs = sc.trajectory.sample(np.arange(n) * DEFAULT_DT)
-        x = res.x[0].copy()
-        f = np.zeros(3)
+        setup = Setup(vehicle, initial_state(sc.trajectory), world)
+        w, e = setup.world, setup.estimator
+        fvp = vehicle.to_array()
+        f, aref = np.zeros(3), np.zeros(1)
         u, om = np.empty(4), np.empty(4)
         ctl.reset()
         best_py = np.inf
         for _ in range(repeats):
             t0 = time.perf_counter()
             for k in range(n):
-                closed_loop_step(x, refs[k], f, ctl.kind, ctl.gains, ctl.state, vp, DEFAULT_DT, u, om)
+                sitl_step(
+                    w.x, w.wc, w.ws, w.rng, w.vp, f, w.sens, e.ec, e.est, e.xhat, e.scratch, True,
+                    LEVEL_POSITION, refs[k], aref, ctl.kind, ctl.gains, ctl.state, fvp, DEFAULT_DT, u, om,
+                )  # fmt: skip
             best_py = min(best_py, time.perf_counter() - t0)
         out[name] = {
             "steps": steps,
@@ -219,8 +228,8 @@ def batch_speed(sizes=(1, 10, 100, 1000, 4000), seconds: float = 2.0, threads=(1
     on one core and on all of them (numba threads). Best of 3; compilation excluded."""
     import numba
 
-    from sim_bridge.batch import simulate_batch
-    from sim_bridge.simulation import initial_state
+    from autopilot.batch import simulate_batch
+    from autopilot.simulation import initial_state
 
     from .trajectories import Helix
 

@@ -91,7 +91,7 @@ class Commander:
         return self.core.t
 
     def position(self):
-        x = self.core.x
+        x = self.core.est
         return float(x[0]), float(x[1]), float(x[2])
 
     @property
@@ -355,14 +355,14 @@ class Commander:
 
     def _after_braking(self, make) -> Motion:
         """``make(t)``, the motion of an automatic move; if the vehicle is moving, braking first."""
-        x = self.core.x
+        x = self.core.est
         if self.landed or math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2) < MOVING:
             return make(self.t)
         return Then(BrakeHold(x, float(x[8]), self.limits, self.core.dt), make)
 
     def _start_offboard(self) -> None:
         """The offboard source for the kind of setpoint that came last, from where the vehicle is."""
-        x = self.core.x
+        x = self.core.est
         horizon = float(self.params["COM_OF_LOSS_T"])
         if self.att_setpoint is not None:
             self.follower = OffboardAttitude(x, float(self.params["MPC_THR_HOVER"]), self.core.vehicle, horizon)
@@ -387,13 +387,13 @@ class Commander:
         return float(r[0]), float(r[1]), float(r[2])
 
     def _ref_yaw(self) -> float:
-        return float(self.core.x[8]) if self.landed else float(self.core.ref[9])
+        return float(self.core.est[8]) if self.landed else float(self.core.ref[9])
 
     def _enter(self, mode: Mode, keep_takeoff: bool = False, hold_at=None) -> None:
         prev = self.mode
         self.mode = mode
         t = self.t
-        x = self.core.x
+        x = self.core.est
         self.runner = None
         self.follower = None
         self.attitude = None
@@ -462,7 +462,7 @@ class Commander:
         return core.ref[2] > LANDED_Z or core.ref[5] > 0.05
 
     def _update_landed(self) -> None:
-        x = self.core.x
+        x = self.core.est
         speed = math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
         wants_down = not self._wants_up() or not self.core.motors_on
         on_ground = x[2] < LANDED_Z and speed < LANDED_SPEED and wants_down
@@ -502,14 +502,14 @@ class Commander:
             self.failsafes.update()
         core = self.core
         if self.attitude is not None:
-            self.attitude.fill(t, core.aref, core.x)
+            self.attitude.fill(t, core.aref, core.est)
             # The position reference follows the vehicle (telemetry, landing detection).
-            core.ref[0:6] = core.x[0:6]
+            core.ref[0:6] = core.est[0:6]
             core.ref[6:9] = 0.0
-            core.ref[9], core.ref[10] = core.x[8], core.x[11]
+            core.ref[9], core.ref[10] = core.est[8], core.est[11]
             core.set_level(ATTITUDE)
         else:
-            self.motion.fill(t, core.ref, core.x)
+            self.motion.fill(t, core.ref, core.est)
             core.set_level(POSITION)
         if self.armed:
             self._auto_disarm()

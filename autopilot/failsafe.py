@@ -197,7 +197,7 @@ class Failsafes:
             self._act(ACT_RETURN, f"battery low ({100 * rem:.0f} %)")
 
     def _envelope(self) -> None:
-        x = self.c.core.x
+        x = self.c.core.est
         tilt = math.degrees(max(abs(x[6]), abs(x[7])))
         speed = math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
         why = ""

@@ -1,24 +1,29 @@
-"""The flight core of the real-time vehicle: plant state, the three controllers built
-from the parameter table, the active one, and one 5 ms step.
+"""The flight core of the real-time vehicle: its simulated world, the estimator, the three
+controllers built from the parameter table, the active one, and one 5 ms step
+(:func:`autopilot.loop.sitl_step`, the step every path shares).
 
-A step flies one of two levels: ``POSITION`` (the position laws on ``ref``, layout
-:mod:`autopilot.reference`) or ``ATTITUDE`` (the attitude part of the same law on ``aref``,
-layout :mod:`autopilot.controllers.attitude`: attitude offboard, Altitude, Stabilized).
-Frame: the paper's (x east, y north, z up). No MAVLink here.
+The flight logic reads ``est`` (the estimate); ``truth`` is the world's state, for the
+ground-truth streams, metrics and tests. A step flies one of two levels: ``POSITION`` (the
+position laws on ``ref``, layout :mod:`autopilot.reference`) or ``ATTITUDE`` (the attitude
+part of the same law on ``aref``, layout :mod:`autopilot.controllers.attitude`: attitude
+offboard, Altitude, Stabilized). Frame: the paper's (x east, y north, z up). No MAVLink here.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from sim_bridge.clock import REASONS, RUN_OK, attitude_loop_step, closed_loop_step
-from sim_bridge.plant import PLANT_OK, plant_step
+from sim_bridge.figures import FIGURES
 from sim_bridge.vehicle import VehicleParams
+from sim_bridge.world import World
 
 from .controllers import LQIController, LQRController, PDController
 from .controllers.attitude import A_THRUST, N_AREF
 from .controllers.lqi import QI_PARAMS, R_LQI_PARAMS
 from .controllers.lqr import Q_PARAMS, R_PARAMS
+from .estimator import Estimator
+from .estimator.config import ekf_config
+from .loop import LEVEL_ATTITUDE, LEVEL_POSITION, REASONS, RUN_OK, sitl_act, sitl_sense, sitl_step
 from .params import ParamStore
 
 CONTROLLER_NAMES = {0: "pd", 1: "lqr", 2: "lqi"}
@@ -60,29 +65,54 @@ def build_controllers(vehicle: VehicleParams, p) -> dict:
     }
 
 
-class FlightCore:
-    """State and one step. ``ref`` and ``force`` are set by the flight logic before ``step``."""
+def world_figures(p) -> dict:
+    """The world's figures from parameter values ``p``."""
+    return {f.name: p[f.name] for f in FIGURES}
 
-    def __init__(self, vehicle: VehicleParams, params: ParamStore, dt: float = 0.005) -> None:
+
+class FlightCore:
+    """World, estimator and controllers, and one step. ``ref``, ``aref`` and ``force`` (the
+    disturbance, N, paper frame) are set by the flight logic and the vehicle before ``step``."""
+
+    def __init__(self, vehicle: VehicleParams, params: ParamStore, dt: float = 0.005, origin_alt: float = 0.0) -> None:
         self.vehicle = vehicle
-        self.vp = vehicle.to_array()
+        self.fvp = vehicle.to_array()  # the flight stack's own idea of its airframe
         self.params = params
         self.dt = dt
-        self.t = 0.0
-        self.x = np.zeros(12)
+        self.origin_alt = origin_alt
+        self.world = World(vehicle, world_figures(params), origin_alt=origin_alt, sense=True)
+        self.estimator = Estimator(ekf_config(params, vehicle.gravity, origin_alt))
         self.ref = np.zeros(11)
         self.aref = np.zeros(N_AREF)
         self.level = POSITION
         self.force = np.zeros(3)
         self.u = np.zeros(4)
-        self.omega_sq = np.zeros(4)
+        self.omega_sq = np.zeros(4)  # the rotor command (Ω², rad²/s²) of the last step
         self.sat = 0  # the last allocation's saturation mask (autopilot.mixer SAT_*)
         self.motors_on = False
         self.fault = ""  # why the last step was refused, if it was
         self.controllers = build_controllers(vehicle, params)
         self.kind = int(params["CTL_TYPE"])
-        self._zero = np.zeros(4)
         self._match = None
+
+    @property
+    def t(self) -> float:
+        return self.world.t
+
+    @property
+    def truth(self) -> np.ndarray:
+        """The world's true state (layout sim_bridge.state); not for the flight logic."""
+        return self.world.x
+
+    @property
+    def est(self) -> np.ndarray:
+        """The estimate everything in the flight stack flies on (layout sim_bridge.state)."""
+        return self.estimator.xhat
+
+    @property
+    def sens(self) -> np.ndarray:
+        """The last sensor frame (sim_bridge.boundary)."""
+        return self.world.sens
 
     @property
     def controller(self):
@@ -94,17 +124,39 @@ class FlightCore:
 
     def warm_up(self) -> None:
         """Compile (or load from the cache) every kernel now, not in the first flying step."""
+        w = World(self.vehicle, world_figures(self.params), self.origin_alt, x0=self.world.x)
+        e = Estimator(self.estimator.ec.copy())
         for ctl in self.controllers.values():
-            x = np.zeros(12)
-            x[2] = 1.0
-            u, om = np.zeros(4), np.zeros(4)
             st = ctl.state.copy()
-            closed_loop_step(x, np.zeros(11), np.zeros(3), ctl.kind, ctl.gains, st, self.vp, self.dt, u, om)
+            u, om = np.zeros(4), np.zeros(4)
             aref = np.zeros(N_AREF)
             aref[A_THRUST] = -1.0
-            attitude_loop_step(x, aref, np.zeros(3), ctl.kind, ctl.gains, st, self.vp, self.dt, u, om)
-        plant_step(np.zeros(12), self._zero, np.zeros(3), self.vp, self.dt)
+            for level in (LEVEL_POSITION, LEVEL_ATTITUDE):
+                args = (w.x, w.wc, w.ws, w.rng, w.vp, np.zeros(3), w.sens, e.ec, e.est, e.xhat, e.scratch)
+                sitl_step(*args, True, level, np.zeros(11), aref, ctl.kind, ctl.gains, st, self.fvp, self.dt, u, om)
+            sitl_sense(w.x, w.wc, w.ws, w.rng, w.vp, w.sens, e.ec, e.est, e.xhat, e.scratch, self.dt)
+            sitl_act(w.x, w.wc, w.ws, w.rng, w.vp, np.zeros(3), e.xhat, False, LEVEL_POSITION, np.zeros(11), aref,
+                     ctl.kind, ctl.gains, st, self.fvp, self.dt, u, om)  # fmt: skip
 
+    # ---- the world's and the estimator's configuration --------------------------------------
+    def configure_world(self) -> None:
+        """Take the world figures from the parameters (state and random streams carry on;
+        a new SIM_SEED re-seeds the world's random processes from now)."""
+        seed = self.world.wc[0]
+        self.world.configure(world_figures(self.params))
+        if self.world.wc[0] != seed:
+            from sim_bridge.rng import seed_streams
+            from sim_bridge.world_layout import N_STREAMS
+
+            self.world.rng[:] = seed_streams(int(self.params["SIM_SEED"]), N_STREAMS)
+
+    def configure_estimator(self, restart: bool = False) -> None:
+        """Take the EKF_* parameters; ``restart`` starts the estimator afresh (EKF_TYPE changed)."""
+        self.estimator.ec[:] = ekf_config(self.params, self.vehicle.gravity, self.origin_alt)
+        if restart:
+            self.estimator.reset()
+
+    # ---- controllers ------------------------------------------------------------------------
     def redesign(self) -> None:
         """Re-build all controllers from the parameters; the active one takes over bumplessly.
 
@@ -125,9 +177,9 @@ class FlightCore:
 
     def _hand_over(self, old, new) -> None:
         new.reset()  # PD: filters start from the current error (no derivative kick)
-        # LQI continues from the last command. Matched in the next step, against the state and
-        # reference that step will use (matching against the previous reference would leave
-        # a jump of K_x times one step of reference motion).
+        # LQI continues from the last command. Matched in the next step, against the estimate
+        # and reference that step will use (matching against the previous ones would leave
+        # a jump of K_x times one step of motion).
         self._match = new if self.motors_on and isinstance(new, LQIController) else None
 
     def set_level(self, level: str) -> None:
@@ -155,37 +207,34 @@ class FlightCore:
         self.u[:] = 0.0
         self.omega_sq[:] = 0.0
 
-    def step(self) -> bool:
-        """One step of ``dt``. Returns False (and cuts the motors) if the step diverged."""
-        if self.motors_on:
-            ctl = self.controllers[self.kind]
-            if self.level == ATTITUDE:
-                step, ref = attitude_loop_step, self.aref
-            else:
-                step, ref = closed_loop_step, self.ref
-                if self._match is ctl:
-                    ctl.match_output(self.x, self.ref, self.u)
-                self._match = None
-            status, sat = step(
-                self.x,
-                ref,
-                self.force,
-                ctl.kind,
-                ctl.gains,
-                ctl.state,
-                self.vp,
-                self.dt,
-                self.u,
-                self.omega_sq,
-            )
-            self.sat = sat
-            ok = status == RUN_OK
-            if not ok:
-                self.fault = REASONS[status]
-                self.cut()
-        else:
-            ok = plant_step(self.x, self._zero, self.force, self.vp, self.dt) == PLANT_OK
-            if not ok:
-                self.fault = "plant state became non-finite"
-        self.t += self.dt
+    def sense(self) -> None:
+        """First half of a step: the world's sensors for now, and the estimate from them (what
+        the flight logic then reads, before :meth:`act`)."""
+        w, e = self.world, self.estimator
+        sitl_sense(w.x, w.wc, w.ws, w.rng, w.vp, w.sens, e.ec, e.est, e.xhat, e.scratch, self.dt)
+
+    def act(self) -> bool:
+        """Second half: control on the estimate, and the world's step. Returns False (and cuts
+        the motors) if the step diverged."""
+        w, e = self.world, self.estimator
+        ctl = self.controllers[self.kind]
+        level = LEVEL_ATTITUDE if self.level == ATTITUDE else LEVEL_POSITION
+        if level == LEVEL_POSITION:
+            if self._match is ctl and self.motors_on:  # bumpless: against the estimate flown now
+                ctl.match_output(e.xhat, self.ref, self.u)
+            self._match = None
+        status, sat = sitl_act(
+            w.x, w.wc, w.ws, w.rng, w.vp, self.force, e.xhat, self.motors_on, level, self.ref, self.aref,
+            ctl.kind, ctl.gains, ctl.state, self.fvp, self.dt, self.u, self.omega_sq,
+        )  # fmt: skip
+        self.sat = sat
+        ok = status == RUN_OK
+        if not ok:
+            self.fault = REASONS[status]
+            self.cut()
         return ok
+
+    def step(self) -> bool:
+        """A whole step with no flight logic between its halves (:func:`autopilot.loop.sitl_step`)."""
+        self.sense()
+        return self.act()

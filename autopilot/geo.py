@@ -90,3 +90,10 @@ class Home:
         except ValueError:
             raise ValueError(f"--home {text!r}: LAT,LON,ALT must be numbers") from None
         return cls(lat, lon, alt)
+
+
+# The Earth's field the flight stack expects near the default home (Zürich), as PX4 looks it up
+# in its world magnetic model tables: north, east, down in µT (48 µT, inclination 63°,
+# declination 3° E). The simulated world has its own field (sim_bridge.earth); the flight stack
+# never reads it.
+EXPECTED_FIELD_NED_UT = (21.77, 1.14, 42.83)

@@ -79,7 +79,7 @@ def run_metrics(
     corner_window: float = 2.0,
     recover_tol: float = 0.1,
 ) -> dict:
-    """All metrics of one run. ``result`` is a :class:`sim_bridge.simulation.SimResult`."""
+    """All metrics of one run. ``result`` is a :class:`autopilot.simulation.SimResult`."""
     out = {
         "status": result.reason,
         "ok": result.ok,

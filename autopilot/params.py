@@ -16,6 +16,8 @@ import os
 import tempfile
 from dataclasses import dataclass
 
+from sim_bridge.figures import FIGURES, WORLDS
+
 
 @dataclass(frozen=True)
 class Param:
@@ -119,6 +121,15 @@ TABLE: tuple[Param, ...] = (
     _f("SIM_WIND_E", "N", -20.0, 20.0, 0.0, "Disturbance force on the vehicle, east component (local NED).", "sim"),
     _f("SIM_WIND_D", "N", -20.0, 20.0, 0.0, "Disturbance force on the vehicle, down component (local NED).", "sim"),
     _f("SIM_SPEEDUP", "", 0.1, 1000.0, 1.0, "Simulation speed as a multiple of real time.", "sim"),
+    _e(
+        "SIM_WORLD",
+        0,
+        "The simulated world: 0 = paper (ideal, the estimator reads the true state), 1 = typical (the "
+        "datasheet sensors, motor lag and delay, the EKF on). Setting it sets every world figure and "
+        "EKF_TYPE to that world's values; each can then be overridden. Disarmed only.",
+        "world",
+        ((0, "paper"), (1, "typical")),
+    ),
     _f("SIM_BAT_DRAIN", "", 0.0, 1000.0, 1.0, "Battery discharge multiplier (0 = never drains).", "sim"),
     # Flight logic (PX4 names where PX4 has one).
     _f("MIS_TAKEOFF_ALT", "m", 0.5, 100.0, 2.5, "Take-off altitude above home.", "nav"),
@@ -291,7 +302,63 @@ TABLE: tuple[Param, ...] = (
         "Modes in which manual-control loss is ignored (bits): 1 mission, 2 hold/take-off/land/return, 4 offboard.",
         "fs",
     ),
+    # The estimator (autopilot.estimator): what the flight stack flies on.
+    _e(
+        "EKF_TYPE",
+        0,
+        "State estimate the flight stack flies on: 0 = the ideal state sensor (the paper's assumption), "
+        "1 = the onboard EKF on IMU, magnetometer, barometer and GPS. Disarmed only.",
+        "ekf",
+        ((0, "truth pass-through"), (1, "onboard EKF")),
+    ),
+    _f("EKF_ACC_NOISE", "m/s²/√Hz", 1e-5, 1.0, 6.9e-4, "EKF: accelerometer white-noise density.", "ekf"),
+    _f("EKF_GYR_NOISE", "rad/s/√Hz", 1e-6, 0.1, 4.9e-5, "EKF: gyroscope white-noise density.", "ekf"),
+    _f("EKF_ACC_B_NOISE", "m/s³/√Hz", 0.0, 0.1, 1.0e-4, "EKF: accelerometer bias random walk.", "ekf"),
+    _f("EKF_GYR_B_NOISE", "rad/s²/√Hz", 0.0, 0.01, 2.0e-5, "EKF: gyroscope bias random walk.", "ekf"),
+    _f("EKF_BARO_B_NOISE", "m/√s", 0.0, 10.0, 0.05, "EKF: barometer height bias random walk.", "ekf"),
+    _f("EKF_GPS_P_NOISE", "m", 0.01, 50.0, 0.5, "EKF: GPS horizontal position noise (1σ).", "ekf"),
+    _f("EKF_GPS_Z_NOISE", "m", 0.01, 50.0, 0.8, "EKF: GPS height noise (1σ).", "ekf"),
+    _f("EKF_GPS_V_NOISE", "m/s", 0.01, 10.0, 0.05, "EKF: GPS velocity noise (1σ).", "ekf"),
+    _f("EKF_BARO_NOISE", "m", 0.01, 50.0, 0.1, "EKF: barometer height noise (1σ).", "ekf"),
+    _f("EKF_MAG_NOISE", "µT", 0.01, 100.0, 0.6, "EKF: magnetometer noise per axis (1σ).", "ekf"),
+    _f("EKF_GPS_DELAY", "s", 0.0, 0.5, 0.11, "EKF: GPS delay it assumes (PX4's EKF2_GPS_DELAY).", "ekf"),
+    _f("EKF_BARO_DELAY", "s", 0.0, 0.3, 0.01, "EKF: barometer delay it assumes.", "ekf"),
+    _f("EKF_MAG_DELAY", "s", 0.0, 0.3, 0.005, "EKF: magnetometer delay it assumes.", "ekf"),
+    _f("EKF_GPS_GATE", "σ", 1.0, 100.0, 5.0, "EKF: GPS innovation gate.", "ekf"),
+    _f("EKF_BARO_GATE", "σ", 1.0, 100.0, 5.0, "EKF: barometer innovation gate.", "ekf"),
+    _f("EKF_MAG_GATE", "σ", 1.0, 100.0, 3.0, "EKF: magnetometer innovation gate.", "ekf"),
+    _f(
+        "EKF_NOAID_TOUT",
+        "s",
+        0.5,
+        60.0,
+        5.0,
+        "EKF: dead-reckoning limit; with no GPS fused for this long the horizontal estimate is invalid.",
+        "ekf",
+    ),
+    _f("EKF_REQ_EPH", "m", 0.5, 100.0, 3.0, "EKF: GPS horizontal accuracy needed to start navigating.", "ekf"),
+    _i("EKF_REQ_NSATS", "", 4, 20, 6, "EKF: satellites needed to start navigating.", "ekf"),
+    _e(
+        "EKF_FAIL_ACT",
+        3,
+        "What the vehicle does in flight when the horizontal position estimate is lost (GPS gone past "
+        "EKF_NOAID_TOUT, a rejected or diverged estimate): 1 = hold level at the estimated altitude "
+        "(drifts with the wind), 3 = land (descend level).",
+        "fs",
+        ((1, "hold (altitude, level)"), (3, "land (descend)")),
+    ),
 )
+
+TABLE += tuple(
+    Param(f.name, f.kind, f.unit, f.min, f.max, f.paper, f"{f.description} (typical world: {f.typical:g})", "world")
+    for f in FIGURES
+)
+
+# The values SIM_WORLD sets: every world figure, and the estimator the world comes with.
+WORLD_EKF_TYPE = {"paper": 0, "typical": 1}
+PRESETS: dict[str, dict] = {
+    w: {**{f.name: getattr(f, w) for f in FIGURES}, "EKF_TYPE": WORLD_EKF_TYPE[w]} for w in WORLDS
+}
 
 BY_NAME: dict[str, Param] = {p.name: p for p in TABLE}
 INDEX: dict[str, int] = {p.name: i for i, p in enumerate(TABLE)}

@@ -11,7 +11,7 @@ Steps, from a settled hover at (0, 0, 5) m facing east:
 shaping, failsafes, flight core), in Offboard, fed the step as a stream of position-only
 setpoints at 50 Hz (velocity-only for the reversal, yaw-only for the yaw step), as a
 MAVLink client would. *Raw*: the control law alone on the nonlinear plant
-(:func:`sim_bridge.simulation.simulate`) with the step in its reference.
+(:func:`autopilot.simulation.simulate`) with the step in its reference.
 
 Measured from the moment of the step: overshoot (beyond the target, % of the step; for the
 reversal, beyond −2 m/s, % of the 4 m/s change), settling time (from which the error stays
@@ -26,7 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim_bridge.simulation import DEFAULT_DT, simulate
+from autopilot.simulation import DEFAULT_DT, simulate
 
 from .controllers import CONTROLLERS, make_controller
 from .trajectories import Hover, Trajectory
@@ -165,7 +165,7 @@ def run_shaped(step: Step, controller: str, duration: float = DURATION) -> dict:
                     c.set_mode(Mode.OFFBOARD)
             v.step()
             if log is not None:
-                log.append((core.t, core.x.copy()))
+                log.append((core.t, core.truth.copy()))
 
     run_for(10.0, None)  # take off and settle in Hold
 
@@ -174,7 +174,7 @@ def run_shaped(step: Step, controller: str, duration: float = DURATION) -> dict:
 
     run_for(5.0, hold)
     events0 = len(v.failsafes.events)
-    log = [(core.t, core.x.copy())]
+    log = [(core.t, core.truth.copy())]
     if step.kind == "position":
         target = tuple(np.asarray(hover) + step.size * np.asarray(step.direction))
         t_step = core.t

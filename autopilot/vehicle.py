@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import time
 
+from sim_bridge.boundary import S_GPS_NEW
+from sim_bridge.figures import WORLDS
 from sim_bridge.vehicle import VehicleParams
 
 from . import params as P
@@ -19,6 +21,9 @@ from .flight import FlightCore
 from .geo import Home
 from .mavlink import frames
 
+WORLD_NAMES = dict(enumerate(WORLDS))  # SIM_WORLD value → world
+DISARMED_ONLY = ("SIM_WORLD", "EKF_TYPE")
+
 
 class Vehicle:
     def __init__(
@@ -27,7 +32,7 @@ class Vehicle:
         self.params = params
         self.home = home or Home()
         self.sysid = sysid
-        self.core = FlightCore(airframe or VehicleParams(), params)
+        self.core = FlightCore(airframe or VehicleParams(), params, origin_alt=self.home.origin_alt)
         self.battery = Battery(float(params["BAT_CAPACITY"]), int(params["BAT_N_CELLS"]))
         self.commander = Commander(self.core, params, self.battery)
         self.commander.home = self.home.home_local()
@@ -37,8 +42,11 @@ class Vehicle:
         self.boot_unix = time.time()
         self.loop_load = 0.0
         self.inputs_refused = 0  # setpoints and stick inputs refused as invalid (the MAVLink layer counts)
+        self.also_changed: list[str] = []  # parameters the last set changed besides its own (SIM_WORLD)
+        self.gps_rx_t = -1e9  # when the last GPS solution reached the flight stack
         self.on_speedup = lambda value: None
         self._apply_wind()
+        self.core.sense()  # the first sensor frame and estimate, at time 0
 
     # ---- time (simulation time everywhere) ----------------------------------------------
     @property
@@ -70,8 +78,13 @@ class Vehicle:
         except P.ParamError as exc:
             return str(exc)
         old = self.params[name]
+        self.also_changed = []
         if new == old:
             return ""
+        if name in DISARMED_ONLY and self.commander.armed:
+            return f"{name}: can only be changed while disarmed (it changes what the vehicle flies on)"
+        if name == "SIM_WORLD":
+            return self._set_world(new)
         self.params.values[name] = new
         try:
             self._apply(name)
@@ -85,11 +98,25 @@ class Vehicle:
         self.params.save()
         return ""
 
+    def _set_world(self, world: int) -> str:
+        """SIM_WORLD: every world figure and EKF_TYPE to that world's values."""
+        preset = P.PRESETS[WORLD_NAMES[world]]
+        self.params.values["SIM_WORLD"] = world
+        self.also_changed = [n for n, v in preset.items() if self.params[n] != v]
+        for n, v in preset.items():
+            self.params.values[n] = v
+        self.core.configure_world()
+        self.core.configure_estimator(restart=True)
+        self.params.save()
+        return ""
+
     def reset_params(self) -> None:
         for p in P.TABLE:
             self.params.values[p.name] = int(p.default) if p.type == "int" else p.default
         self.core.redesign()
         self.core.select(int(self.params["CTL_TYPE"]))
+        self.core.configure_world()
+        self.core.configure_estimator(restart=True)
         self._apply("MPC_ACC_HOR")  # the shaping limits
         self._apply_wind()
         self.on_speedup(self.speedup)
@@ -105,8 +132,12 @@ class Vehicle:
             from .shaping import limits_from_params
 
             self.commander.limits[:] = limits_from_params(self.params)  # every shaper reads this array
-        elif name.startswith("SIM_WIND_"):
+        elif name in ("SIM_WIND_N", "SIM_WIND_E", "SIM_WIND_D"):
             self._apply_wind()
+        elif group == "world":
+            self.core.configure_world()
+        elif group == "ekf":
+            self.core.configure_estimator(restart=name == "EKF_TYPE")
         elif name == "SIM_SPEEDUP":
             self.on_speedup(self.speedup)
         elif name == "BAT_CAPACITY":
@@ -127,11 +158,17 @@ class Vehicle:
 
     # ---- one step ------------------------------------------------------------------------
     def step(self) -> None:
+        """One step: the flight logic on the current estimate, control and the world's step, then
+        the sensors and the estimate of the new time (so that between steps, when MAVLink is
+        served, estimate and truth are of the same instant)."""
         try:
             self.commander.update()
         except Exception as exc:  # a bug in the flight logic must not stop the vehicle
             self._recover(exc)
-        ok = self.core.step()
+        ok = self.core.act()
+        self.core.sense()
+        if self.core.sens[S_GPS_NEW]:
+            self.gps_rx_t = self.core.t
         self.commander.after_step(ok)
 
     def _recover(self, exc: Exception) -> None:
@@ -145,6 +182,6 @@ class Vehicle:
         try:
             self.commander.runner = None
             self.commander.set_mode(self.commander.mode.__class__.LOITER, force=True)
-            self.commander.motion.fill(self.core.t, self.core.ref, self.core.x)
+            self.commander.motion.fill(self.core.t, self.core.ref, self.core.est)
         except Exception:
             self.core.cut()

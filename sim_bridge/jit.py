@@ -28,6 +28,10 @@ KERNEL_SOURCES = (
     "autopilot/shaping.py",
     "autopilot/mathutil.py",
     "autopilot/metrics.py",
+    "autopilot/loop.py",
+    "autopilot/batch.py",
+    "autopilot/simulation.py",
+    "autopilot/estimator/*.py",
 )
 
 
@@ -56,6 +60,12 @@ numba.config.CACHE_DIR = _cache_dir()
 def jit(func):
     """Compile ``func`` in nopython mode, cached on disk (see module docstring)."""
     return njit(cache=True)(func)
+
+
+def jit_inline(func):
+    """As :func:`jit`, and inlined into its callers: for the small functions of the step, whose
+    call overhead (array arguments, reference counts) would otherwise cost more than their work."""
+    return njit(cache=True, inline="always")(func)
 
 
 def jit_parallel(func):

@@ -12,8 +12,9 @@ import math
 
 import numpy as np
 
-from sim_bridge.jit import jit
+from sim_bridge.jit import jit, jit_inline
 
+from .state import PHI, PSI, THETA, VX, VY, VZ, P, Q, R, X, Y, Z
 from .vehicle import (
     P_ARM,
     P_GRAVITY,
@@ -54,32 +55,39 @@ def rigid_body_derivatives(x, u1, u2, u3, u4, omega_r, fext, vp, out):
     ``omega_r`` is the signed rotor speed sum Ω1−Ω2+Ω3−Ω4 used by the optional gyroscopic
     term; ``fext`` an inertial force (N).
     """
+    _derivatives(x, 0, u1, u2, u3, u4, omega_r, fext[0], fext[1], fext[2], vp, out, 0)
+
+
+@jit_inline
+def _derivatives(x, xa, u1, u2, u3, u4, omega_r, f0, f1, f2, vp, out, oa):
+    """:func:`rigid_body_derivatives` on ``x[xa:xa+12]`` into ``out[oa:oa+12]`` (no array slices
+    in the hot loop)."""
     m = vp[P_MASS]
     g = vp[P_GRAVITY]
     ixx = vp[P_IXX]
     iyy = vp[P_IYY]
     izz = vp[P_IZZ]
-    phi, theta, psi = x[6], x[7], x[8]
-    p, q, r = x[9], x[10], x[11]
+    phi, theta, psi = x[xa + PHI], x[xa + THETA], x[xa + PSI]
+    p, q, r = x[xa + P], x[xa + Q], x[xa + R]
     cph, sph = math.cos(phi), math.sin(phi)
     cth, sth = math.cos(theta), math.sin(theta)
     cps, sps = math.cos(psi), math.sin(psi)
 
-    out[0] = x[3]
-    out[1] = x[4]
-    out[2] = x[5]
+    out[oa + X] = x[xa + VX]
+    out[oa + Y] = x[xa + VY]
+    out[oa + Z] = x[xa + VZ]
     a = u1 / m
-    out[3] = a * (cph * sth * cps + sph * sps) + fext[0] / m  # eq 3
-    out[4] = a * (cph * sth * sps - sph * cps) + fext[1] / m  # eq 4
-    out[5] = a * (cph * cth) - g + fext[2] / m  # eq 5
+    out[oa + VX] = a * (cph * sth * cps + sph * sps) + f0 / m  # eq 3
+    out[oa + VY] = a * (cph * sth * sps - sph * cps) + f1 / m  # eq 4
+    out[oa + VZ] = a * (cph * cth) - g + f2 / m  # eq 5
 
     # Inverse of eq 2: Euler rates from body rates (exact, not small-angle).
     if abs(cth) < _COS_THETA_MIN:
         cth = _COS_THETA_MIN if cth >= 0.0 else -_COS_THETA_MIN
     t = q * sph + r * cph
-    out[6] = p + t * sth / cth
-    out[7] = q * cph - r * sph
-    out[8] = t / cth
+    out[oa + PHI] = p + t * sth / cth
+    out[oa + THETA] = q * cph - r * sph
+    out[oa + PSI] = t / cth
 
     pdot = (iyy - izz) / ixx * q * r + u2 / ixx  # eq 6
     qdot = (izz - ixx) / iyy * p * r + u3 / iyy  # eq 7
@@ -88,14 +96,9 @@ def rigid_body_derivatives(x, u1, u2, u3, u4, omega_r, fext, vp, out):
         jr = vp[P_JR]
         pdot -= jr / ixx * q * omega_r
         qdot += jr / iyy * p * omega_r
-    out[9] = pdot
-    out[10] = qdot
-    out[11] = rdot
-
-
-@jit
-def _signed_rotor_sum(omega_sq):
-    return math.sqrt(omega_sq[0]) - math.sqrt(omega_sq[1]) + math.sqrt(omega_sq[2]) - math.sqrt(omega_sq[3])
+    out[oa + P] = pdot
+    out[oa + Q] = qdot
+    out[oa + R] = rdot
 
 
 @jit
@@ -106,44 +109,83 @@ def plant_step(x, omega_sq, fext, vp, dt):
     vertical force does not lift it, rests there level and still. Returns PLANT_OK, or
     PLANT_NONFINITE with ``x`` left unchanged when the step would produce NaN/inf.
     """
-    u = np.empty(4)
-    rotor_inputs(omega_sq, vp, u)
-    om_r = _signed_rotor_sum(omega_sq) if vp[P_GYRO] != 0.0 else 0.0
-    k1 = np.empty(12)
-    k2 = np.empty(12)
-    k3 = np.empty(12)
-    k4 = np.empty(12)
-    tmp = np.empty(12)
-    rigid_body_derivatives(x, u[0], u[1], u[2], u[3], om_r, fext, vp, k1)
-    for i in range(12):
-        tmp[i] = x[i] + 0.5 * dt * k1[i]
-    rigid_body_derivatives(tmp, u[0], u[1], u[2], u[3], om_r, fext, vp, k2)
-    for i in range(12):
-        tmp[i] = x[i] + 0.5 * dt * k2[i]
-    rigid_body_derivatives(tmp, u[0], u[1], u[2], u[3], om_r, fext, vp, k3)
-    for i in range(12):
-        tmp[i] = x[i] + dt * k3[i]
-    rigid_body_derivatives(tmp, u[0], u[1], u[2], u[3], om_r, fext, vp, k4)
-    for i in range(12):
-        tmp[i] = x[i] + dt / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-        if not math.isfinite(tmp[i]):
-            return PLANT_NONFINITE
+    work = np.empty(N_WORK)
+    return plant_step_in(x, omega_sq, 0, fext[0], fext[1], fext[2], vp, dt, work, 0)
 
-    if tmp[2] <= 0.0:
-        tmp[2] = 0.0
-        if tmp[5] < 0.0:
-            tmp[5] = 0.0
-        lift = u[0] * math.cos(tmp[6]) * math.cos(tmp[7]) + fext[2] - vp[P_MASS] * vp[P_GRAVITY]
+
+N_WORK = 5 * 12 + 4  # k1..k4, the intermediate state, U1..U4
+
+
+@jit
+def plant_step_in(x, om, oa, f0, f1, f2, vp, dt, work, wa):
+    """:func:`plant_step` with the rotors' Ω² at ``om[oa:oa+4]``, the force as three numbers
+    and ``work[wa:wa+N_WORK]`` as scratch (the world's hot path: nothing allocated)."""
+    k1, k2, k3, k4, tmp, u = wa, wa + 12, wa + 24, wa + 36, wa + 48, wa + 60
+    kf, kl, km = vp[P_KF], vp[P_KF] * vp[P_ARM], vp[P_KM]
+    w1, w2, w3, w4 = om[oa], om[oa + 1], om[oa + 2], om[oa + 3]
+    u1 = kf * (w1 + w2 + w3 + w4)  # eq 9, as rotor_inputs
+    u2 = kl * (w2 - w4)
+    u3 = kl * (w3 - w1)
+    u4 = km * (w1 - w2 + w3 - w4)
+    om_r = 0.0
+    if vp[P_GYRO] != 0.0:
+        om_r = math.sqrt(w1) - math.sqrt(w2) + math.sqrt(w3) - math.sqrt(w4)
+    _derivatives(x, 0, u1, u2, u3, u4, om_r, f0, f1, f2, vp, work, k1)
+    for i in range(12):
+        work[tmp + i] = x[i] + 0.5 * dt * work[k1 + i]
+    _derivatives(work, tmp, u1, u2, u3, u4, om_r, f0, f1, f2, vp, work, k2)
+    for i in range(12):
+        work[tmp + i] = x[i] + 0.5 * dt * work[k2 + i]
+    _derivatives(work, tmp, u1, u2, u3, u4, om_r, f0, f1, f2, vp, work, k3)
+    for i in range(12):
+        work[tmp + i] = x[i] + dt * work[k3 + i]
+    _derivatives(work, tmp, u1, u2, u3, u4, om_r, f0, f1, f2, vp, work, k4)
+    for i in range(12):
+        work[tmp + i] = x[i] + dt / 6.0 * (work[k1 + i] + 2.0 * work[k2 + i] + 2.0 * work[k3 + i] + work[k4 + i])
+        if not math.isfinite(work[tmp + i]):
+            return PLANT_NONFINITE
+    work[u] = u1
+
+    if work[tmp + Z] <= 0.0:
+        work[tmp + Z] = 0.0
+        if work[tmp + VZ] < 0.0:
+            work[tmp + VZ] = 0.0
+        lift = u1 * math.cos(work[tmp + PHI]) * math.cos(work[tmp + THETA]) + f2 - vp[P_MASS] * vp[P_GRAVITY]
         if lift <= 0.0:
             # Resting on the ground: the gear holds it level and still (yaw angle kept).
-            for i in (3, 4, 5, 6, 7, 9, 10, 11):
-                tmp[i] = 0.0
+            for i in (VX, VY, VZ, PHI, THETA, P, Q, R):
+                work[tmp + i] = 0.0
     for i in range(12):
-        x[i] = tmp[i]
+        x[i] = work[tmp + i]
     return PLANT_OK
 
 
-def specific_force(x, omega_sq, fext, vp) -> tuple[float, float, float]:
+@jit
+def body_from_inertial(phi, theta, psi, vx, vy, vz):
+    """An inertial (ENU) vector in the body frame: Rᵀ v, with R of eq 1 (body → inertial)."""
+    cph, sph = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cps, sps = math.cos(psi), math.sin(psi)
+    bx = cth * cps * vx + cth * sps * vy - sth * vz
+    by = (sth * sph * cps - cph * sps) * vx + (sth * sph * sps + cph * cps) * vy + sph * cth * vz
+    bz = (cph * sth * cps + sph * sps) * vx + (cph * sth * sps - sph * cps) * vy + cph * cth * vz
+    return bx, by, bz
+
+
+@jit
+def inertial_from_body(phi, theta, psi, bx, by, bz):
+    """A body vector in the inertial (ENU) frame: R v, with R of eq 1."""
+    cph, sph = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cps, sps = math.cos(psi), math.sin(psi)
+    vx = cth * cps * bx + (sth * sph * cps - cph * sps) * by + (cph * sth * cps + sph * sps) * bz
+    vy = cth * sps * bx + (sth * sph * sps + cph * cps) * by + (cph * sth * sps - sph * cps) * bz
+    vz = -sth * bx + sph * cth * by + cph * cth * bz
+    return vx, vy, vz
+
+
+@jit
+def specific_force_body(x, omega_sq, fext, vp):
     """What an ideal accelerometer at the centre of mass reads: the non-gravitational force
     per unit mass, in the body frame (x forward, y left, z up), m/s².
 
@@ -151,22 +193,15 @@ def specific_force(x, omega_sq, fext, vp) -> tuple[float, float, float]:
     the ground (as :func:`plant_step` holds it) the ground's reaction makes it g straight up.
     """
     m, g = vp[P_MASS], vp[P_GRAVITY]
-    u = np.empty(4)
-    rotor_inputs(omega_sq, vp, u)
-    phi, theta, psi = x[6], x[7], x[8]
-    cph, sph = math.cos(phi), math.sin(phi)
-    cth, sth = math.cos(theta), math.sin(theta)
-    cps, sps = math.cos(psi), math.sin(psi)
-    # R (eq 1), body → inertial; its transpose takes an inertial vector into the body.
-    r = (
-        (cth * cps, sth * sph * cps - cph * sps, cph * sth * cps + sph * sps),
-        (cth * sps, sth * sph * sps + cph * cps, cph * sth * sps - sph * cps),
-        (-sth, sph * cth, cph * cth),
-    )
-    f = [fext[0] / m, fext[1] / m, fext[2] / m]
-    if x[2] <= 0.0 and u[0] * cph * cth + fext[2] - m * g <= 0.0:
-        f = [0.0, 0.0, g]  # resting on the ground: the reaction holds it against gravity
-        return tuple(r[0][i] * f[0] + r[1][i] * f[1] + r[2][i] * f[2] for i in range(3))
-    body = [r[0][i] * f[0] + r[1][i] * f[1] + r[2][i] * f[2] for i in range(3)]
-    body[2] += u[0] / m
-    return body[0], body[1], body[2]
+    u1 = vp[P_KF] * (omega_sq[0] + omega_sq[1] + omega_sq[2] + omega_sq[3])
+    phi, theta, psi = x[PHI], x[THETA], x[PSI]
+    if x[Z] <= 0.0 and u1 * math.cos(phi) * math.cos(theta) + fext[2] - m * g <= 0.0:
+        return body_from_inertial(phi, theta, psi, 0.0, 0.0, g)
+    bx, by, bz = body_from_inertial(phi, theta, psi, fext[0] / m, fext[1] / m, fext[2] / m)
+    return bx, by, bz + u1 / m
+
+
+def specific_force(x, omega_sq, fext, vp) -> tuple[float, float, float]:
+    """:func:`specific_force_body` for plain sequences (m/s², body FLU)."""
+    a = np.asarray
+    return specific_force_body(a(x, dtype=float), a(omega_sq, dtype=float), a(fext, dtype=float), a(vp, dtype=float))

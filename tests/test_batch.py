@@ -2,10 +2,10 @@
 
 import numpy as np
 
+from autopilot.batch import simulate_batch
 from autopilot.controllers import make_controller
+from autopilot.simulation import initial_state, simulate
 from autopilot.trajectories import Helix
-from sim_bridge.batch import simulate_batch
-from sim_bridge.simulation import initial_state, simulate
 from sim_bridge.vehicle import VehicleParams
 from sim_bridge.wind import ConstantForce
 

@@ -12,7 +12,7 @@ from autopilot.bench import improvement, run_all, run_cell
 from autopilot.controllers import PDController
 from autopilot.metrics import run_metrics
 from autopilot.scenarios import make_scenario
-from sim_bridge.simulation import simulate
+from autopilot.simulation import simulate
 from sim_bridge.vehicle import VehicleParams
 
 

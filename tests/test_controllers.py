@@ -7,8 +7,8 @@ import pytest
 
 from autopilot.controllers import CONTROLLERS, LQIController, LQRController, PDController, make_controller
 from autopilot.controllers.lqi import G_ILIM
+from autopilot.simulation import simulate
 from autopilot.trajectories import Hover
-from sim_bridge.simulation import simulate
 from sim_bridge.wind import ConstantForce
 
 NAMES = list(CONTROLLERS)

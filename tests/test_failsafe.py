@@ -44,7 +44,7 @@ def test_link_loss_holds_then_returns_and_lands():
     assert run(v, 5.0, lambda: v.commander.mode is Mode.RTL)
     assert v.core.t - v.failsafes.link_lost_at == pytest.approx(2.0, abs=0.01)
     assert run(v, 60.0, lambda: not v.commander.armed)
-    assert abs(v.core.x[0]) < 0.3 and abs(v.core.x[1]) < 0.3
+    assert abs(v.core.truth[0]) < 0.3 and abs(v.core.truth[1]) < 0.3
     assert any("link lost" in t for t in texts(v))
 
 
@@ -93,12 +93,12 @@ def test_geofence_altitude_and_polygon():
     airborne(v)
     v.commander.reposition((20.0, 0.0, 3.0))  # a go-to through the fence at MPC_XY_CRUISE
     assert run(v, 10.0, lambda: v.failsafes.fence_breached)
-    assert v.commander.mode is Mode.LOITER and v.core.x[0] > 4.5
+    assert v.commander.mode is Mode.LOITER and v.core.truth[0] > 4.5
     run(v, 6.0)
-    stop = v.core.x[0]
+    stop = v.core.truth[0]
     run(v, 3.0)
     # it holds where braking from the breach (5 m/s, MPC_ACC_HOR, MPC_JERK_AUTO) stopped it, short of the go-to
-    assert stop < 5.0 + 10.0 and abs(v.core.x[0] - stop) < 0.01
+    assert stop < 5.0 + 10.0 and abs(v.core.truth[0] - stop) < 0.01
 
 
 def test_arming_outside_the_fence_is_refused_with_the_reason():

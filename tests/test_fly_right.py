@@ -15,9 +15,9 @@ from autopilot.controllers.lqi import G_ILIM
 from autopilot.controllers.pd import S_D
 from autopilot.flight import FlightCore
 from autopilot.mixer import SAT_THRUST_HIGH, allocate
+from autopilot.simulation import simulate
 from autopilot.trajectories import Hover
 from sim_bridge.plant import rotor_inputs
-from sim_bridge.simulation import simulate
 
 NAMES = list(CONTROLLERS)
 
@@ -92,17 +92,16 @@ def test_lqi_integrators_do_not_wind_up_against_the_tilt_clamp():
     torque on the side the x integrator pushes (the acceleration), that integrator must not
     move; braking, it may integrate back out of the clamp."""
     from autopilot.controllers.lqi import S_SIDE
-    from sim_bridge.clock import closed_loop_step
+    from autopilot.simulation import Setup
 
     ctl = make_controller("lqi")
-    x = hover_at()
+    s = Setup(ctl.vehicle, hover_at())
+    x = s.world.x
     ref = np.zeros(11)
     ref[0:3] = (10.0, 0.0, 5.0)
-    vp = ctl.vehicle.to_array()
-    u, om = np.empty(4), np.empty(4)
     pushing = 0
     while x[0] < 5.0:
-        closed_loop_step(x, ref, np.zeros(3), ctl.kind, ctl.gains, ctl.state, vp, 0.005, u, om)
+        s.step(ctl, ref)
         if ctl.state[S_SIDE + 1] > 0:  # the pitch clamp binds on the accelerating side
             pushing += 1
             assert abs(ctl.integrators[0]) < 1e-12

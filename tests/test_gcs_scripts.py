@@ -12,8 +12,8 @@ import pytest
 
 from autopilot.controllers import make_controller
 from autopilot.metrics import path_distance
+from autopilot.simulation import simulate
 from autopilot.trajectories import make_trajectory
-from sim_bridge.simulation import simulate
 from tests.vehicle_proc import ROOT, VehicleProcess, free_udp_port
 
 SPEEDUP = 20.0

@@ -34,7 +34,7 @@ def track(rate_hz: float) -> float:
             nxt += 1.0 / rate_hz
         v.step()
         if tr > 10.0:
-            errs.append(np.linalg.norm(v.core.x[0:3] - helix.sample(v.core.t - t0)[0:3]))
+            errs.append(np.linalg.norm(v.core.truth[0:3] - helix.sample(v.core.t - t0)[0:3]))
     return float(np.mean(errs))
 
 

@@ -44,7 +44,7 @@ def airborne(kind, z=5.0, **params):
     assert v.commander.arm() == (True, "armed")
     v.commander.takeoff(z)
     run(v, 14.0)  # LQR's slowest pole (z, Q33 = 1) is at −0.26 rad/s
-    assert abs(v.core.x[2] - z) < 0.05
+    assert abs(v.core.truth[2] - z) < 0.05
     return v
 
 
@@ -55,16 +55,16 @@ def test_position_sticks_command_velocity_and_centred_holds(kind):
     c.manual_input(0, 0, 0, 0)
     assert c.set_mode(Mode.POSCTL)[0]
     run(v, 6.0, (1.0, 0.0, 0.0, 0.0))  # full forward stick, facing east
-    assert v.core.x[3] == pytest.approx(10.0, abs=0.1)  # MPC_VEL_MANUAL along the heading
+    assert v.core.truth[3] == pytest.approx(10.0, abs=0.1)  # MPC_VEL_MANUAL along the heading
     run(v, 8.0, (0.0, 0.0, 0.0, 0.0))  # centred: brake, then hold
-    x0 = v.core.x[0:3].copy()
+    x0 = v.core.truth[0:3].copy()
     run(v, 5.0, (0.0, 0.0, 0.0, 0.0))
-    assert np.linalg.norm(v.core.x[0:2] - x0[0:2]) < 0.01 and np.linalg.norm(v.core.x[3:5]) < 0.01
-    assert abs(v.core.x[2] - x0[2]) < 0.1  # LQR's altitude loop (its slowest pole) takes its time
+    assert np.linalg.norm(v.core.truth[0:2] - x0[0:2]) < 0.01 and np.linalg.norm(v.core.truth[3:5]) < 0.01
+    assert abs(v.core.truth[2] - x0[2]) < 0.1  # LQR's altitude loop (its slowest pole) takes its time
     run(v, 3.0, (0.0, 0.0, 1.0, 0.0))  # full throttle: climb at MPC_Z_VEL_MAX_UP
-    assert v.core.x[5] == pytest.approx(3.0, abs=0.05)
+    assert v.core.truth[5] == pytest.approx(3.0, abs=0.05)
     run(v, 2.0, (0.0, 0.0, 0.0, 1.0))  # full yaw right: clockwise at MPC_MAN_Y_MAX
-    assert math.degrees(v.core.x[11]) == pytest.approx(-150.0, abs=3.0)
+    assert math.degrees(v.core.truth[11]) == pytest.approx(-150.0, abs=3.0)
     assert c.mode is Mode.POSCTL and not v.core.fault
 
 
@@ -74,19 +74,19 @@ def test_altitude_and_stabilized_sticks_command_tilt(kind):
     c = v.commander
     c.manual_input(0, 0, 0, 0)
     assert c.set_mode(Mode.ALTCTL)[0]
-    z0 = v.core.x[2]
+    z0 = v.core.truth[2]
     run(v, 2.0, (0.5, -0.5, 0.0, 0.0))  # half forward, half left
-    assert v.core.x[7] == pytest.approx(math.radians(35.0) * 0.5, abs=0.02)  # θ = pitch stick × MPC_MAN_TILT_MAX
-    assert v.core.x[6] == pytest.approx(-math.radians(35.0) * 0.5, abs=0.02)
-    assert v.core.x[2] == pytest.approx(z0, abs=0.3)  # altitude held while tilted
+    assert v.core.truth[7] == pytest.approx(math.radians(35.0) * 0.5, abs=0.02)  # θ = pitch stick × MPC_MAN_TILT_MAX
+    assert v.core.truth[6] == pytest.approx(-math.radians(35.0) * 0.5, abs=0.02)
+    assert v.core.truth[2] == pytest.approx(z0, abs=0.3)  # altitude held while tilted
     run(v, 5.0, (0.0, 0.0, 0.0, 0.0))
-    assert abs(v.core.x[6]) < 0.01 and abs(v.core.x[7]) < 0.01
+    assert abs(v.core.truth[6]) < 0.01 and abs(v.core.truth[7]) < 0.01
     assert c.set_mode(Mode.STABILIZED)[0]
-    z1 = v.core.x[2]
+    z1 = v.core.truth[2]
     run(v, 1.0, (0.0, 0.0, 0.0, 0.0))  # centre throttle is MPC_THR_HOVER: hovers
-    assert abs(v.core.x[5]) < 0.3 and abs(v.core.x[2] - z1) < 0.3
+    assert abs(v.core.truth[5]) < 0.3 and abs(v.core.truth[2] - z1) < 0.3
     run(v, 1.0, (0.0, 0.0, 0.5, 0.0))  # more throttle: climbs
-    assert v.core.x[5] > 0.5
+    assert v.core.truth[5] > 0.5
     assert not v.core.fault
 
 
@@ -145,14 +145,14 @@ def test_offboard_attitude_then_rates_then_position_again(kind):
     assert c.set_mode(Mode.OFFBOARD)[0]
     run(v, 1.5, each=roll)
     assert v.core.level == "attitude"
-    assert v.core.x[6] == pytest.approx(0.3, abs=0.01)
+    assert v.core.truth[6] == pytest.approx(0.3, abs=0.01)
 
     def spin(t):
         c.offboard_attitude(AttitudeSetpoint(t, None, (0.0, 0.0, 1.0), HOVER))
 
     run(v, 2.0, each=spin)
-    assert v.core.x[11] == pytest.approx(1.0, abs=0.05) and abs(v.core.x[9]) < 0.05
-    here = tuple(v.core.x[0:3])
+    assert v.core.truth[11] == pytest.approx(1.0, abs=0.05) and abs(v.core.truth[9]) < 0.05
+    here = tuple(v.core.truth[0:3])
 
     def hold(t):
         c.offboard_setpoint(Setpoint(t, (here[0], here[1], 8.0), yaw=0.0))
@@ -163,7 +163,7 @@ def test_offboard_attitude_then_rates_then_position_again(kind):
     assert v.core.level == "position"
     assert abs(v.core.u[0] - u_before[0]) < 0.5  # bumpless: no thrust jump on the switch
     run(v, 20.0, each=hold)
-    assert np.linalg.norm(v.core.x[0:3] - (here[0], here[1], 8.0)) < 0.05
+    assert np.linalg.norm(v.core.truth[0:3] - (here[0], here[1], 8.0)) < 0.05
     assert not v.core.fault
 
 
@@ -192,21 +192,21 @@ def test_hold_brakes_from_speed_and_holds_where_it_stopped():
     v = airborne(2)
     c = v.commander
     cruise_east(v, 8.0)
-    assert v.core.x[3] == pytest.approx(10.0, abs=0.05)
+    assert v.core.truth[3] == pytest.approx(10.0, abs=0.05)
     c.set_mode(Mode.LOITER)
     peak_tilt = 0.0
     for _ in range(int(10 / DT)):
         v.step()
-        peak_tilt = max(peak_tilt, abs(v.core.x[7]))
-    x0 = v.core.x[0:3].copy()
+        peak_tilt = max(peak_tilt, abs(v.core.truth[7]))
+    x0 = v.core.truth[0:3].copy()
     run(v, 3.0)
-    assert np.linalg.norm(v.core.x[0:3] - x0) < 0.01 and np.linalg.norm(v.core.x[3:6]) < 0.01
+    assert np.linalg.norm(v.core.truth[0:3] - x0) < 0.01 and np.linalg.norm(v.core.truth[3:6]) < 0.01
     assert math.degrees(peak_tilt) < 20  # braked within MPC_ACC_HOR (≈ 17°), not flung to the tilt limit
     for _ in range(5):  # asking for Hold again and again keeps the point
         c.set_mode(Mode.LOITER)
         run(v, 0.01)
     run(v, 2.0)
-    assert np.linalg.norm(v.core.x[0:3] - x0) < 0.01
+    assert np.linalg.norm(v.core.truth[0:3] - x0) < 0.01
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -220,7 +220,7 @@ def test_land_and_return_commanded_at_speed_brake_first(kind):
     tilt = 0.0
     while c.armed and v.core.t < 200:
         v.step()
-        tilt = max(tilt, abs(v.core.x[6]), abs(v.core.x[7]))
+        tilt = max(tilt, abs(v.core.truth[6]), abs(v.core.truth[7]))
     assert c.landed and not v.core.fault
     assert math.degrees(tilt) < 20  # braked at MPC_ACC_HOR, not flung to the tilt clamp
 

@@ -21,14 +21,14 @@ def flying_vehicle(ctl: int) -> Vehicle:
     v.commander.takeoff(2.0)
     for _ in range(int(8 / v.core.dt)):
         v.step()
-    assert v.commander.mode is Mode.LOITER and abs(v.core.x[2] - 2.0) < 0.05
+    assert v.commander.mode is Mode.LOITER and abs(v.core.truth[2] - 2.0) < 0.05
     return v
 
 
 def run(v: Vehicle, seconds: float, log: list) -> None:
     for _ in range(int(round(seconds / v.core.dt))):
         v.step()
-        log.append((v.core.u.copy(), v.core.x.copy()))
+        log.append((v.core.u.copy(), v.core.truth.copy()))
 
 
 @pytest.mark.parametrize("start,end", [(0, 2), (1, 2), (2, 0), (2, 1), (0, 1)])
@@ -70,7 +70,7 @@ def fly_helix(v: Vehicle, t_total: float, switch_at: float, to: int):
             switched = len(log)
         v.step()
         ref = helix.sample(v.core.t - t0)
-        log.append((v.core.u.copy(), v.core.x.copy(), np.linalg.norm(v.core.x[0:3] - ref[0:3])))
+        log.append((v.core.u.copy(), v.core.truth.copy(), np.linalg.norm(v.core.truth[0:3] - ref[0:3])))
     return log, switched
 
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from sim_bridge.jit import jit
+from sim_bridge.jit import jit_inline
 from sim_bridge.vehicle import VehicleParams
 
 from .base import KIND_LQI, KIND_LQR, KIND_PD, Controller
@@ -14,7 +14,7 @@ CONTROLLERS = {"pd": PDController, "lqr": LQRController, "lqi": LQIController}
 BY_KIND = {KIND_PD: "pd", KIND_LQR: "lqr", KIND_LQI: "lqi"}
 
 
-@jit
+@jit_inline
 def control(kind, x, ref, gains, state, dt, u_out):
     """Run the law of controller ``kind`` (KIND_PD / KIND_LQR / KIND_LQI): U into ``u_out``."""
     if kind == KIND_PD:
@@ -25,7 +25,7 @@ def control(kind, x, ref, gains, state, dt, u_out):
         lqi_law(x, ref, gains, state, dt, u_out)
 
 
-@jit
+@jit_inline
 def commit(kind, gains, state, u, sat):
     """After allocating ``u`` with saturation mask ``sat``: update the law's memory."""
     if kind == KIND_PD:

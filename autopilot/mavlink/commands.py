@@ -189,7 +189,7 @@ class CommandService:
     def set_home(self, cmd, link, peer):
         v = self.vehicle
         if cmd.p[0] == 1.0:
-            x = v.core.x
+            x = v.core.est
             lat, lon = v.home.to_global(x[0], x[1])
             v.set_home(lat, lon, v.home.local_z_to_amsl(x[2]))
             return ACCEPTED

@@ -96,6 +96,8 @@ class ParamService:
         error = self.vehicle.set_param(name, value)
         # Echo the (new or unchanged) value to every link, as PX4 does; then say why if refused.
         self.server.broadcast(self.value_message(P.INDEX[name]))
+        for other in self.vehicle.also_changed:  # SIM_WORLD sets a whole world's figures
+            self.server.broadcast(self.value_message(P.INDEX[other]))
         if error:
             self.server.statustext("warning", f"Param set refused: {error}")
 

@@ -189,7 +189,7 @@ class MavlinkServer:
 
     def _setpoint_local(self, link, peer, msg) -> None:
         try:
-            sp = frames.setpoint_from_local_ned(msg, self._setpoint_time(msg), self.vehicle.core.x)
+            sp = frames.setpoint_from_local_ned(msg, self._setpoint_time(msg), self.vehicle.core.est)
         except ValueError as exc:
             self.refuse_input("Offboard setpoint", str(exc))
             return

@@ -2,7 +2,7 @@
 
 :func:`fly_chunk` takes the study's plain ``spec`` and a list of flights (as made by
 :meth:`autopilot.sweep.study.Study.flights`), flies them together on the batch path
-(:mod:`sim_bridge.batch`) and returns one plain row per flight. Flights do not interact,
+(:mod:`autopilot.batch`) and returns one plain row per flight. Flights do not interact,
 so a flight's row is the same whichever chunk, process or machine flies it.
 
 A flight whose plant diverges (the batch path's sane limits) is a failure with that
@@ -18,7 +18,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from sim_bridge.clock import REASONS, RUN_OK
+from autopilot.loop import REASONS, RUN_OK
 from sim_bridge.vehicle import VehicleParams
 
 from ..controllers import make_controller
@@ -77,8 +77,8 @@ def fly_chunk(spec: dict, flights: list) -> list[dict]:
     """Fly ``flights`` [(flight, condition, controller, values)] and return one row each."""
     import numba
 
-    from sim_bridge.batch import simulate_batch
-    from sim_bridge.simulation import initial_state
+    from autopilot.batch import simulate_batch
+    from autopilot.simulation import initial_state
 
     sc, path, tree = _scenario(spec["scenario"])
     traj, dt, duration = sc.trajectory, spec["dt"], spec["duration"]

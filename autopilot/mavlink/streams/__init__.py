@@ -11,12 +11,11 @@ second when the simulation runs slower than real time.
 from __future__ import annotations
 
 from ..dialect import mavlink as M
-from .sensors import HighresImu, ScaledImu, ScaledPressure, Vibration
+from .sensors import GpsRawInt, HighresImu, ScaledImu, ScaledPressure, Vibration
 from .state import (
     Attitude,
     AttitudeQuaternion,
     GlobalPositionInt,
-    GpsRawInt,
     HomePosition,
     LocalPositionNed,
     VfrHud,

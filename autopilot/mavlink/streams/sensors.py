@@ -1,35 +1,49 @@
-"""Sensor streams: HIGHRES_IMU, SCALED_IMU, SCALED_PRESSURE, VIBRATION.
+"""Sensor streams: HIGHRES_IMU, SCALED_IMU, SCALED_PRESSURE, VIBRATION, GPS_RAW_INT.
 
-The world has no sensor models yet: these report the plant's ideal values (specific force
-and body rates of the rigid body, the magnetic field of home rotated into the body, the
-standard atmosphere at the vehicle's altitude). Units as the MAVLink messages define
-them; body frame FRD.
+They report the samples the world's sensors delivered to the flight stack (the sensor frame,
+:mod:`sim_bridge.boundary`): noisy, biased and late in the typical world, ideal in the paper
+world. Units as the MAVLink messages define them; body frame FRD.
 """
 
 from __future__ import annotations
 
-from sim_bridge import earth
-from sim_bridge.plant import specific_force
+import math
 
+from sim_bridge.boundary import (
+    S_ACC,
+    S_BARO_P,
+    S_BARO_TEMP,
+    S_GPS_EPH,
+    S_GPS_EPV,
+    S_GPS_FIX,
+    S_GPS_HDOP,
+    S_GPS_NSATS,
+    S_GPS_POS,
+    S_GPS_SACC,
+    S_GPS_VDOP,
+    S_GPS_VEL,
+    S_GYR,
+    S_MAG,
+)
+
+from ...estimator.ekf import baro_altitude
 from .. import frames
 from ..dialect import mavlink as M
 from .base import Stream
 
 # HIGHRES_IMU.fields_updated: accel, gyro, mag, abs pressure, pressure altitude, temperature.
 HIGHRES_FIELDS = 0x7 | 0x38 | 0x1C0 | 0x200 | 0x800 | 0x1000
-ACCEL_RANGE = 16.0 * 9.80665  # m/s², a ±16 g MEMS accelerometer: the rigid body never reaches it
+ACCEL_RANGE = 16.0 * 9.80665  # m/s², the ±16 g MEMS accelerometer of the typical world
 
 
 def imu_sample(v):
-    """(accel, gyro, mag) in FRD (m/s², rad/s, gauss), pressure (Pa), temperature (°C), altitude AMSL (m)."""
-    core = v.core
-    x = core.x
-    acc = frames.flu_to_frd(*specific_force(x, core.omega_sq, core.force, core.vp))
-    gyro = frames.rates_to_frd(x[9], x[10], x[11])
-    roll, pitch, yaw = frames.attitude_to_ned(x[6], x[7], x[8])
-    mag = frames.ned_to_body_frd(*earth.MAG_FIELD_NED, roll, pitch, yaw)
-    alt = v.home.local_z_to_amsl(x[2])
-    return acc, gyro, mag, earth.pressure(alt), earth.temperature(alt) - 273.15, alt
+    """(accel, gyro, mag) in FRD (m/s², rad/s, gauss), pressure (Pa), temperature (°C), pressure altitude (m)."""
+    s = v.core.sens
+    acc = frames.flu_to_frd(s[S_ACC], s[S_ACC + 1], s[S_ACC + 2])
+    gyro = frames.flu_to_frd(s[S_GYR], s[S_GYR + 1], s[S_GYR + 2])
+    mag = frames.flu_to_frd(s[S_MAG] / 100.0, s[S_MAG + 1] / 100.0, s[S_MAG + 2] / 100.0)  # µT → gauss
+    p = float(s[S_BARO_P])
+    return acc, gyro, mag, p, float(s[S_BARO_TEMP]) - 273.15, float(baro_altitude(p))
 
 
 class HighresImu(Stream):
@@ -61,17 +75,56 @@ class ScaledPressure(Stream):
     name, msg_id, rates = "SCALED_PRESSURE", M.MAVLINK_MSG_ID_SCALED_PRESSURE, (1.0, 1.0)
 
     def build(self, v):
-        alt = v.home.local_z_to_amsl(v.core.x[2])
-        temp = _i16((earth.temperature(alt) - 273.15) * 100.0)
-        return M.MAVLink_scaled_pressure_message(v.time_boot_ms, earth.pressure(alt) / 100.0, 0.0, temp, 0)
+        s = v.core.sens
+        temp = _i16((s[S_BARO_TEMP] - 273.15) * 100.0)
+        return M.MAVLink_scaled_pressure_message(v.time_boot_ms, s[S_BARO_P] / 100.0, 0.0, temp, 0)
 
 
 class Vibration(Stream):
     """Vibration levels (m/s², high-frequency RMS of the accelerometer) and clipping counts.
-    The rigid-body world has no source of vibration and its specific force stays below 2.1 g,
-    far inside an IMU's range: both are zero, as a perfect airframe would read."""
+    The rigid-body world has no source of vibration (its sensor noise is white, below a
+    vibration meter's band of interest) and its specific force stays below 2.1 g, far inside
+    the accelerometer's range: both are zero, as a perfect airframe would read."""
 
     name, msg_id, rates = "VIBRATION", M.MAVLINK_MSG_ID_VIBRATION, (0.1, 0.5)
 
     def build(self, v):
         return M.MAVLink_vibration_message(v.time_usec, 0.0, 0.0, 0.0, 0, 0, 0)
+
+
+class GpsRawInt(Stream):
+    """The GPS receiver's last solution. As PX4: eph/epv carry HDOP/VDOP × 100, h_acc/v_acc the
+    accuracy in mm; with no solution for 1 s, fix type NO_GPS and unknown values."""
+
+    name, msg_id, rates = "GPS_RAW_INT", M.MAVLINK_MSG_ID_GPS_RAW_INT, (5.0, 10.0)
+
+    def build(self, v):
+        s = v.core.sens
+        stale = v.core.t - v.gps_rx_t > 1.0
+        if stale:
+            return M.MAVLink_gps_raw_int_message(
+                v.time_usec, M.GPS_FIX_TYPE_NO_GPS, 0, 0, 0, 65535, 65535, 65535, 65535, 255
+            )
+        lat, lon = v.home.to_global(s[S_GPS_POS], s[S_GPS_POS + 1])
+        vn, ve, _ = frames.enu_to_ned(s[S_GPS_VEL], s[S_GPS_VEL + 1], s[S_GPS_VEL + 2])
+        gs = math.hypot(vn, ve)
+        cog = (math.degrees(math.atan2(ve, vn)) % 360.0) if gs > 0.1 else 0.0
+        alt = v.home.local_z_to_amsl(s[S_GPS_POS + 2])
+        return M.MAVLink_gps_raw_int_message(
+            v.time_usec,
+            int(s[S_GPS_FIX]),
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            int(round(alt * 1000)),
+            min(65534, int(round(s[S_GPS_HDOP] * 100))),
+            min(65534, int(round(s[S_GPS_VDOP] * 100))),
+            int(round(gs * 100)),
+            int(round(cog * 100)) % 36000,
+            int(s[S_GPS_NSATS]),
+            int(round(alt * 1000)),
+            int(round(s[S_GPS_EPH] * 1000)),
+            int(round(s[S_GPS_EPV] * 1000)),
+            int(round(s[S_GPS_SACC] * 1000)),
+            0,
+            0,
+        )

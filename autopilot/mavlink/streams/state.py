@@ -13,7 +13,7 @@ class Attitude(Stream):
     name, msg_id, rates = "ATTITUDE", M.MAVLINK_MSG_ID_ATTITUDE, (50.0, 100.0)
 
     def build(self, v):
-        x = v.core.x
+        x = v.core.est
         roll, pitch, yaw = frames.attitude_to_ned(x[6], x[7], x[8])
         p, q, r = frames.rates_to_frd(x[9], x[10], x[11])
         return M.MAVLink_attitude_message(v.time_boot_ms, roll, pitch, yaw, p, q, r)
@@ -23,7 +23,7 @@ class AttitudeQuaternion(Stream):
     name, msg_id, rates = "ATTITUDE_QUATERNION", M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION, (50.0, 50.0)
 
     def build(self, v):
-        x = v.core.x
+        x = v.core.est
         roll, pitch, yaw = frames.attitude_to_ned(x[6], x[7], x[8])
         w, qx, qy, qz = frames.quaternion_ned(roll, pitch, yaw)
         p, q, r = frames.rates_to_frd(x[9], x[10], x[11])
@@ -34,7 +34,7 @@ class LocalPositionNed(Stream):
     name, msg_id, rates = "LOCAL_POSITION_NED", M.MAVLINK_MSG_ID_LOCAL_POSITION_NED, (50.0, 30.0)
 
     def build(self, v):
-        x = v.core.x
+        x = v.core.est
         n, e, d = frames.enu_to_ned(x[0], x[1], x[2])
         vn, ve, vd = frames.enu_to_ned(x[3], x[4], x[5])
         return M.MAVLink_local_position_ned_message(v.time_boot_ms, n, e, d, vn, ve, vd)
@@ -44,7 +44,7 @@ class GlobalPositionInt(Stream):
     name, msg_id, rates = "GLOBAL_POSITION_INT", M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT, (50.0, 50.0)
 
     def build(self, v):
-        x = v.core.x
+        x = v.core.est
         lat, lon = v.home.to_global(x[0], x[1])
         vn, ve, vd = frames.enu_to_ned(x[3], x[4], x[5])
         hdg = math.degrees(frames.yaw_enu_to_ned(x[8])) % 360.0
@@ -58,28 +58,6 @@ class GlobalPositionInt(Stream):
             int(round(ve * 100)),
             int(round(vd * 100)),
             int(round(hdg * 100)) % 36000,
-        )
-
-
-class GpsRawInt(Stream):
-    name, msg_id, rates = "GPS_RAW_INT", M.MAVLINK_MSG_ID_GPS_RAW_INT, (5.0, 10.0)
-
-    def build(self, v):
-        x = v.core.x
-        lat, lon = v.home.to_global(x[0], x[1])
-        gs = math.hypot(x[3], x[4])
-        cog = (math.degrees(math.atan2(x[3], x[4])) % 360.0) if gs > 0.1 else 0.0
-        return M.MAVLink_gps_raw_int_message(
-            v.time_usec,
-            M.GPS_FIX_TYPE_3D_FIX,
-            int(round(lat * 1e7)),
-            int(round(lon * 1e7)),
-            int(round(v.home.local_z_to_amsl(x[2]) * 1000)),
-            70,
-            90,
-            int(round(gs * 100)),
-            int(round(cog * 100)) % 36000,
-            14,
         )
 
 
@@ -108,7 +86,7 @@ class VfrHud(Stream):
     name, msg_id, rates = "VFR_HUD", M.MAVLINK_MSG_ID_VFR_HUD, (4.0, 10.0)
 
     def build(self, v):
-        x = v.core.x
+        x = v.core.est
         gs = math.hypot(x[3], x[4])
         hdg = int(round(math.degrees(frames.yaw_enu_to_ned(x[8])) % 360.0)) % 360
         thr = int(round(100 * v.throttle))

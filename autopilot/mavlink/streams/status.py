@@ -142,7 +142,7 @@ class ProjectValues(Stream):
 
     def messages(self, v):
         t = v.time_boot_ms
-        x, r, f = v.core.x, v.core.ref, v.core.force
+        x, r, f = v.core.truth, v.core.ref, v.core.force
         err = math.sqrt((x[0] - r[0]) ** 2 + (x[1] - r[1]) ** 2 + (x[2] - r[2]) ** 2) if v.core.motors_on else 0.0
         n, e, d = frames.enu_to_ned(f[0], f[1], f[2])
         return [
