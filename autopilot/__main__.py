@@ -31,6 +31,8 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_bench(args) -> int:
+    from sim_bridge.figures import WORLDS
+
     from . import bench
 
     if args.helix_sensitivity:
@@ -69,8 +71,11 @@ def cmd_bench(args) -> int:
             for p in plot_steps(results, args.plots):
                 print(f"wrote {p}")
         return 0
+    if args.world not in WORLDS:
+        print(f"error: --world {args.world!r}: choose one of {', '.join(WORLDS)}", file=sys.stderr)
+        return 2
     if args.speed:
-        sp = bench.speed(repeats=args.repeats)
+        sp = bench.speed(repeats=args.repeats, world=args.world)
         print(bench.format_speed(sp))
         if args.json:
             _write_json(args.json, {"speed": sp})
@@ -89,6 +94,19 @@ def cmd_bench(args) -> int:
             file=sys.stderr,
         )
 
+    if args.world != "paper" or args.seeds:
+        if args.seeds is not None and args.seeds < 1:
+            print(f"error: --seeds {args.seeds}: must be at least 1", file=sys.stderr)
+            return 2
+
+        def seed_progress(r):
+            print(f"  {r['scenario']:<8} {r['controller']:<4} flew {r['flew']}/{r['seeds']}", file=sys.stderr)
+
+        rows = bench.run_seeds(args.seeds or 1, args.world, scenarios, controllers, progress=seed_progress)
+        print(bench.format_seeds(rows, args.world))
+        if args.json:
+            _write_json(args.json, {"world": args.world, "seeds": rows})
+        return 0
     cells = bench.run_all(scenarios, controllers, progress=progress)
     print(bench.format_table(cells))
     for s in ("helix", "wind"):
@@ -176,6 +194,8 @@ def build_parser() -> argparse.ArgumentParser:
     b.add_argument("--plots", metavar="DIR", help="write the paper's figures (PNG) to DIR")
     b.add_argument("--speed", action="store_true", help="measure closed-loop simulation speed instead")
     b.add_argument("--repeats", type=int, default=5, help="repeats for --speed (best is reported)")
+    b.add_argument("--world", default="paper", help="paper (ideal, the default) or typical (sensors, EKF, motor lag)")
+    b.add_argument("--seeds", type=int, metavar="N", help="every cell with SIM_SEED 1..N: mean ± std over the seeds")
     b.add_argument(
         "--batch-speed",
         action="store_true",

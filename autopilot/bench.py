@@ -35,13 +35,20 @@ class Cell:
 
 
 def run_cell(
-    scenario: str | Scenario, controller: str, vehicle: VehicleParams | None = None, dt: float = DEFAULT_DT
+    scenario: str | Scenario,
+    controller: str,
+    vehicle: VehicleParams | None = None,
+    dt: float = DEFAULT_DT,
+    world: str = "paper",
+    figures: dict | None = None,
 ) -> Cell:
     sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
     vehicle = vehicle or VehicleParams()
     ctl = make_controller(controller, vehicle)
     t0 = time.perf_counter()
-    res = simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=sc.duration, dt=dt)
+    res = simulate(
+        sc.trajectory, ctl, vehicle, sc.disturbance, duration=sc.duration, dt=dt, world=world, figures=figures
+    )
     wall = time.perf_counter() - t0
     m = run_metrics(res, sc.trajectory.path(), sc.t_transient, sc.wind_window, sc.trajectory.corners)
     return Cell(sc, ctl.name, res, m, wall)
@@ -57,6 +64,55 @@ def run_all(scenarios=None, controllers=None, vehicle=None, dt=DEFAULT_DT, progr
             if progress:
                 progress(cells[-1])
     return cells
+
+
+def run_seeds(seeds: int, world: str = "typical", scenarios=None, controllers=None, progress=None) -> list[dict]:
+    """Every cell in ``world`` once per seed (SIM_SEED 1..seeds): each metric's mean and std
+    over the seeds, and how many seeds flew the whole scenario."""
+    rows = []
+    for s in list(scenarios or SCENARIOS):
+        for c in list(controllers or CONTROLLERS):
+            cells = [run_cell(s, c, world=world, figures={"SIM_SEED": k}) for k in range(1, seeds + 1)]
+            ok = [cell for cell in cells if cell.metrics["ok"]]
+            row = {"scenario": s, "controller": c, "seeds": seeds, "flew": len(ok)}
+            for key, pick in _SEED_METRICS.items():
+                vals = [pick(cell.metrics) for cell in ok]
+                vals = [v for v in vals if v is not None]
+                row[key] = (float(np.mean(vals)), float(np.std(vals))) if vals else None
+            rows.append(row)
+            if progress:
+                progress(row)
+    return rows
+
+
+_SEED_METRICS = {
+    "path_mean": lambda m: m["tracking_error"]["mean"],
+    "path_max": lambda m: m["tracking_error"]["max"],
+    "time_mean": lambda m: m["time_error"]["mean"],
+    "wind_peak": lambda m: m["wind"]["peak_tracking_error"] if "wind" in m else None,
+    "wind_last10": lambda m: m["wind"]["last10s_mean_tracking_error"] if "wind" in m else None,
+    "corner_max": lambda m: m["corners"]["max_overshoot"] if "corners" in m else None,
+}
+
+
+def format_seeds(rows: list[dict], world: str) -> str:
+    def ms(v):
+        return f"{v[0]:.3f} ± {v[1]:.3f}" if v else "—"
+
+    head = "| scenario | ctl | flew | path err mean (m) | path err max (m) | time err mean (m) | scenario-specific |"
+    n = rows[0]["seeds"] if rows else 0
+    lines = [f"World `{world}`, {n} seeds (mean ± std over the seeds that flew):", "", head, "|---|" * 1 + "---|" * 6]
+    for r in rows:
+        extra = ""
+        if r["wind_peak"]:
+            extra = f"peak {ms(r['wind_peak'])}, last 10 s {ms(r['wind_last10'])}"
+        elif r["corner_max"]:
+            extra = f"corner overshoot max {ms(r['corner_max'])}"
+        lines.append(
+            f"| {r['scenario']} | {r['controller']} | {r['flew']}/{r['seeds']} | {ms(r['path_mean'])} | "
+            f"{ms(r['path_max'])} | {ms(r['time_mean'])} | {extra} |"
+        )
+    return "\n".join(lines)
 
 
 def _f(v, w=6, d=3):

@@ -24,7 +24,7 @@ from .motion import BrakeHold, Hold, LineMove, Motion, Then
 from .navigator import MissionRunner, NavItem
 from .params import ParamStore
 from .setpoints import OffboardMotion, Setpoint
-from .sticks import PositionSticks, Sticks, TiltSticks
+from .sticks import FixedSticks, PositionSticks, Sticks, TiltSticks
 
 # Severities (the MAVLink layer maps these to MAV_SEVERITY).
 INFO, NOTICE, WARNING, CRITICAL = "info", "notice", "warning", "critical"
@@ -50,6 +50,7 @@ class Mode(Enum):
 ARMABLE_MODES = {Mode.POSCTL, Mode.ALTCTL, Mode.STABILIZED, Mode.LOITER, Mode.OFFBOARD, Mode.TAKEOFF, Mode.MISSION}
 STICK_MODES = {Mode.POSCTL, Mode.ALTCTL, Mode.STABILIZED}  # need manual control input, as in PX4
 ATTITUDE_MODES = {Mode.ALTCTL, Mode.STABILIZED}
+NO_POSITION_MODES = {Mode.ALTCTL, Mode.STABILIZED, Mode.LAND}  # what flies with no position estimate
 MODE_TITLES = {Mode.POSCTL: "Position", Mode.ALTCTL: "Altitude", Mode.STABILIZED: "Stabilized"}
 
 
@@ -84,6 +85,8 @@ class Commander:
         self.takeoff_target = 0.0
         self.home = (0.0, 0.0, 0.0)  # home point, flight-core frame (set by the vehicle)
         self.failsafes = None  # autopilot.failsafe.Failsafes, attached by the vehicle
+        self.health = None  # autopilot.health.Health, attached by the vehicle
+        self.nav_lost = False  # flying without a horizontal position estimate (a failsafe set it)
 
     # ---- state for telemetry -------------------------------------------------------
     @property
@@ -132,6 +135,8 @@ class Commander:
             why = self.failsafes.outside_fence()
             if why:
                 fails.append(f"outside the geofence ({why})")
+        if self.health is not None:
+            fails.extend(self.health.prearm_failures())
         return fails
 
     # ---- commands -----------------------------------------------------------------
@@ -178,10 +183,33 @@ class Commander:
         if mode is Mode.MISSION and not self.mission:
             self.notify(WARNING, "Mission: no mission uploaded")
             return False, "no mission"
+        if self.nav_lost and self.armed and mode not in NO_POSITION_MODES:
+            self.notify(WARNING, f"{mode.value}: switching denied, no position estimate")
+            return False, "no position estimate"
         if mode is self.mode and not force:
             return True, mode.value
         self._enter(mode)
         return True, mode.value
+
+    def lose_position(self, land: bool) -> None:
+        """The horizontal estimate is gone (the failsafes decide): fly level on attitude and
+        height, holding the altitude (``land`` False: PX4's Altitude mode) or descending at
+        MPC_LAND_SPEED (True: PX4's Descend). Only those modes are allowed until it returns."""
+        self.nav_lost = True
+        self._enter(Mode.LAND if land else Mode.ALTCTL)
+
+    def _fly_without_position(self, mode: Mode, x) -> None:
+        if mode is Mode.ALTCTL and self.manual_control_valid():
+            sticks = self.sticks  # a pilot flies it
+        else:
+            down = float(self.params["MPC_LAND_SPEED"]) / float(self.params["MPC_Z_VEL_MAX_DN"])
+            sticks = FixedSticks(throttle=-min(1.0, down) if mode is Mode.LAND else 0.0)
+        self.attitude = TiltSticks(
+            sticks, self.params, x, self.core.dt, lambda: self.landed, self.core.vehicle, stabilized=False
+        )
+
+    def regain_position(self) -> None:
+        self.nav_lost = False
 
     def takeoff(self, alt: float | None = None):
         alt = float(self.params["MIS_TAKEOFF_ALT"]) if alt is None or not math.isfinite(alt) else float(alt)
@@ -423,6 +451,8 @@ class Commander:
             self.motion = self.start_takeoff(self.takeoff_target, t)
         elif mode is Mode.LAND:
             self.motion = self.start_land(t)
+        if self.nav_lost and mode in (Mode.ALTCTL, Mode.LAND):
+            self._fly_without_position(mode, x)
         elif mode is Mode.RTL:
             self.motion = self.start_rtl(t)
         elif mode is Mode.MISSION:

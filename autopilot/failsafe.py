@@ -87,6 +87,8 @@ class Failsafes:
         self.rc_seen = False  # sticks were valid at some point since arming: their loss counts
         self.rc_lost = False
         self._next_fence = 0.0
+        self.gps_lost = False
+        self.motors_reported = [False] * 4
         self.events: list[tuple[float, str]] = []  # (time, what) for reports and tests
 
     def _event(self, severity: str, text: str) -> None:
@@ -132,6 +134,7 @@ class Failsafes:
             self.fence_breached = False
         self._link(t, flying)
         self._manual(t, flying)
+        self._sensors(flying)
         if flying:
             self._battery()
             self._envelope()
@@ -186,6 +189,41 @@ class Failsafes:
             self._event(WARNING, "Manual control lost")
             return
         self._act(action, "manual control lost")
+
+    def _sensors(self, flying: bool) -> None:
+        """GPS loss (dead-reckoning, then the position failsafe), the position estimate, and
+        failed motors, as the health checks see them."""
+        c, h = self.c, self.c.health
+        if h is None:
+            return
+        for i, failed in enumerate(h.motor_failed):
+            if failed and not self.motors_reported[i]:
+                self.motors_reported[i] = True
+                self._event(CRITICAL, f"Motor {i + 1} failure detected")
+        if not c.armed:
+            h.clear_motor_failures()
+            self.motors_reported = [False] * 4
+            c.nav_lost = False
+        if not h.uses_ekf:
+            return
+        if not h.present("gps") or not h.ok("gps"):
+            if not self.gps_lost:
+                self.gps_lost = True
+                if flying:
+                    tout = float(self.params["EKF_NOAID_TOUT"])
+                    self._event(WARNING, f"GPS lost: dead-reckoning (up to {tout:g} s)")
+        elif self.gps_lost:
+            self.gps_lost = False
+            c.notify("info", "GPS regained")
+        if h.position_valid():
+            if c.nav_lost:
+                c.regain_position()
+                c.notify("info", "Position estimate regained")
+            return
+        if flying and not c.nav_lost:
+            land = int(self.params["EKF_FAIL_ACT"]) == ACT_LAND
+            self._event(CRITICAL, f"Failsafe: position estimate lost: {'land' if land else 'hold altitude'}")
+            c.lose_position(land)
 
     def _battery(self) -> None:
         rem = self.battery.remaining

@@ -256,6 +256,14 @@ TABLE: tuple[Param, ...] = (
     _f("FD_FAIL_TILT", "deg", 10.0, 80.0, 60.0, "Roll or pitch beyond this is a flight-envelope failure.", "fs"),
     _f("FD_FAIL_SPEED", "m/s", 1.0, 50.0, 20.0, "Speed beyond this is a flight-envelope failure.", "fs"),
     _e(
+        "SYS_FAILURE_EN",
+        0,
+        "Failure injection (MAV_CMD_INJECT_FAILURE) into the simulated world: 0 refused (DENIED), "
+        "1 allowed. As PX4's SITL.",
+        "fs",
+        ((0, "disabled"), (1, "enabled")),
+    ),
+    _e(
         "COM_RC_IN_MODE",
         1,
         "Where manual control may come from (PX4's values; 1, as PX4's simulator: MAVLink, QGroundControl's "
@@ -310,6 +318,14 @@ TABLE: tuple[Param, ...] = (
         "1 = the onboard EKF on IMU, magnetometer, barometer and GPS. Disarmed only.",
         "ekf",
         ((0, "truth pass-through"), (1, "onboard EKF")),
+    ),
+    _e(
+        "EKF_HGT_REF",
+        0,
+        "EKF height reference (PX4's EKF2_HGT_REF): 0 = barometer (GPS height unused; the height "
+        "drifts as the barometer does), 1 = GPS (GPS height fused, the barometer's bias estimated).",
+        "ekf",
+        ((0, "barometer"), (1, "GPS")),
     ),
     _f("EKF_ACC_NOISE", "m/s²/√Hz", 1e-5, 1.0, 6.9e-4, "EKF: accelerometer white-noise density.", "ekf"),
     _f("EKF_GYR_NOISE", "rad/s/√Hz", 1e-6, 0.1, 4.9e-5, "EKF: gyroscope white-noise density.", "ekf"),

@@ -14,7 +14,7 @@ from sim_bridge.state import N_STATE, PSI, X, Z
 from sim_bridge.vehicle import VehicleParams
 from sim_bridge.wind import Disturbance, NoWind
 from sim_bridge.world import World, preset, world_sense
-from sim_bridge.world_layout import W_OMEGA, W_OMSQ, W_SENSE, W_T
+from sim_bridge.world_layout import MAX_DELAY_STEPS, W_CMDQ, W_OMEGA, W_OMSQ, W_SENSE, W_T
 
 from . import params as P
 from .controllers import Controller
@@ -107,12 +107,15 @@ class Setup:
         self.ekf_type = int(ev["EKF_TYPE"])
         self.world = World(vehicle, values, sense=self.ekf_type != EKF_TRUTH, x0=x0)
         self.estimator = Estimator(ekf_config(ev, vehicle.gravity))
+        self.estimator.reset(start=x0[X : Z + 1])
         seconds = (0.0 if self.ekf_type == EKF_TRUTH else PREROLL) if preroll is None else float(preroll)
-        if seconds > 0.0:
-            w = self.world
+        w = self.world
+        if x0[Z] > 0.0:  # starting in the air: rotors (and the command line) at hover
             hover_sq = vehicle.mass * vehicle.gravity / (4.0 * vehicle.k_f)
-            w.ws[W_OMSQ : W_OMSQ + 4] = hover_sq if x0[Z] > 0.0 else 0.0
-            w.ws[W_OMEGA : W_OMEGA + 4] = np.sqrt(w.ws[W_OMSQ : W_OMSQ + 4])
+            w.ws[W_OMSQ : W_OMSQ + 4] = hover_sq
+            w.ws[W_OMEGA : W_OMEGA + 4] = np.sqrt(hover_sq)
+            w.ws[W_CMDQ : W_CMDQ + 4 * MAX_DELAY_STEPS] = hover_sq
+        if seconds > 0.0:
             e = self.estimator
             _preroll(w.x, w.wc, w.ws, w.rng, w.vp, w.sens, e.ec, e.est, e.xhat, e.scratch, dt, int(round(seconds / dt)))
         self.preroll = seconds

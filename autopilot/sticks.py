@@ -79,6 +79,24 @@ class Sticks:
         return self.pitch, self.roll, self.throttle, self.yaw
 
 
+class FixedSticks(Sticks):
+    """Sticks held still at one place, always valid: the flight logic's own pilot when it flies
+    a stick mode with no pilot (level, holding or descending without a position estimate)."""
+
+    def __init__(self, throttle: float = 0.0) -> None:
+        super().__init__()
+        self.throttle = float(throttle)
+
+    def valid(self, t: float, timeout: float) -> bool:
+        return True
+
+    def read(self, t: float, timeout: float, dz: float) -> tuple[float, float, float, float]:
+        return 0.0, 0.0, self.throttle, 0.0
+
+    def raw(self, t: float, timeout: float) -> tuple[float, float, float, float]:
+        return 0.0, 0.0, self.throttle, 0.0
+
+
 def stick_limits(p) -> np.ndarray:
     """Shaping limits for stick flight (PX4's manual-mode parameters)."""
     lim = S.limits_from_params(p)

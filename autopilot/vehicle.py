@@ -9,16 +9,17 @@ from __future__ import annotations
 
 import time
 
-from sim_bridge.boundary import S_GPS_NEW
 from sim_bridge.figures import WORLDS
 from sim_bridge.vehicle import VehicleParams
 
+from . import failures as F
 from . import params as P
 from .battery import Battery
 from .commander import Commander
 from .failsafe import Failsafes
 from .flight import FlightCore
 from .geo import Home
+from .health import Health
 from .mavlink import frames
 
 WORLD_NAMES = dict(enumerate(WORLDS))  # SIM_WORLD value → world
@@ -43,10 +44,13 @@ class Vehicle:
         self.loop_load = 0.0
         self.inputs_refused = 0  # setpoints and stick inputs refused as invalid (the MAVLink layer counts)
         self.also_changed: list[str] = []  # parameters the last set changed besides its own (SIM_WORLD)
-        self.gps_rx_t = -1e9  # when the last GPS solution reached the flight stack
         self.on_speedup = lambda value: None
         self._apply_wind()
+        self.failures_injected: dict[str, int] = {}
+        self.health = Health(self.core)
+        self.commander.health = self.health
         self.core.sense()  # the first sensor frame and estimate, at time 0
+        self.health.update()
 
     # ---- time (simulation time everywhere) ----------------------------------------------
     @property
@@ -156,6 +160,22 @@ class Vehicle:
         if self.missions is not None:
             self.missions.reload()
 
+    # ---- failure injection ------------------------------------------------------------------
+    def inject_failure(self, unit: int, ftype: int, instance: int = 0) -> tuple[bool, str]:
+        """MAV_CMD_INJECT_FAILURE's effect (autopilot.failures): (False, why) if it cannot apply."""
+        why = F.check(unit, ftype, instance)
+        if why:
+            return False, why
+        name = F.UNITS[unit][0]
+        if name in F.WORLD_UNITS:
+            self.core.world.inject(name, ftype, instance)
+        elif name == "battery":
+            self.battery.fault = ftype
+        self.failures_injected[name if instance == 0 else f"{name}{instance}"] = ftype
+        if ftype == F.OK:
+            self.failures_injected = {k: t for k, t in self.failures_injected.items() if t != F.OK}
+        return True, F.describe(unit, ftype, instance)
+
     # ---- one step ------------------------------------------------------------------------
     def step(self) -> None:
         """One step: the flight logic on the current estimate, control and the world's step, then
@@ -167,8 +187,7 @@ class Vehicle:
             self._recover(exc)
         ok = self.core.act()
         self.core.sense()
-        if self.core.sens[S_GPS_NEW]:
-            self.gps_rx_t = self.core.t
+        self.health.update()
         self.commander.after_step(ok)
 
     def _recover(self, exc: Exception) -> None:

@@ -35,7 +35,15 @@ FIGURES: tuple[Figure, ...] = (
     Figure("SIM_SEED", "", 0, 2_000_000_000, 1, 1, "Seed of every random process of the world.", "int"),
     # Motors and ESCs.
     Figure("SIM_MOT_TAU", "s", 0.0, 0.5, 0.0, 0.03, "Rotor speed time constant (first-order lag)."),
-    Figure("SIM_ACT_DELAY", "s", 0.0, 0.1, 0.0, 0.005, "Delay from rotor command to rotor response."),
+    Figure(
+        "SIM_ACT_DELAY",
+        "s",
+        0.0,
+        0.1,
+        0.0,
+        0.002,
+        "Delay from rotor command to rotor response (a fraction of a step: exact in the mean).",
+    ),
     # IMU (TDK InvenSense ICM-42688-P), at the loop rate.
     Figure("SIM_ACC_NOISE", "m/s²/√Hz", 0.0, 0.1, 0.0, 6.9e-4, "Accelerometer white-noise density."),
     Figure("SIM_ACC_RW", "m/s³/√Hz", 0.0, 0.01, 0.0, 1.0e-4, "Accelerometer bias random walk."),
@@ -47,7 +55,7 @@ FIGURES: tuple[Figure, ...] = (
     # Barometer (TE MS5611-01BA03, oversampling 4096).
     Figure("SIM_BARO_RATE", "Hz", 1.0, 200.0, 50.0, 50.0, "Barometer sample rate."),
     Figure("SIM_BARO_NOISE", "Pa", 0.0, 100.0, 0.0, 1.2, "Barometer white noise (standard deviation per sample)."),
-    Figure("SIM_BARO_RW", "Pa/√s", 0.0, 10.0, 0.0, 0.5, "Barometer bias random walk."),
+    Figure("SIM_BARO_RW", "Pa/√s", 0.0, 10.0, 0.0, 0.1, "Barometer bias random walk."),
     Figure("SIM_BARO_LATENCY", "s", 0.0, 0.2, 0.0, 0.01, "Barometer latency."),
     # Magnetometer (Bosch BMM150, regular preset).
     Figure("SIM_MAG_RATE", "Hz", 1.0, 200.0, 50.0, 50.0, "Magnetometer sample rate."),

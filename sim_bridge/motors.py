@@ -36,19 +36,24 @@ INTERMITTENT_CUT = 0.02  # chance per step that an intermittent motor cuts out f
 
 @jit_inline
 def delayed(wc, ws, cmd, dt):
-    """The command of ``round(SIM_ACT_DELAY / dt)`` steps ago into ``ws[W_CMD:]`` (``cmd`` enters the line)."""
+    """The command as it reaches the rotors over this step, into ``ws[W_CMD:]`` (``cmd`` enters
+    the line). A delay of n + f steps (0 ≤ f < 1) applies the command of n steps ago for the
+    last 1 − f of the step and the one before it for the first f: the step's mean, exactly."""
     out = W_CMD
-    n = min(int(math.floor(wc[C_ACT_DELAY] / dt + 0.5)), MAX_DELAY_STEPS - 1)
-    if n == 0:
+    steps = min(max(wc[C_ACT_DELAY] / dt, 0.0), MAX_DELAY_STEPS - 2.0)
+    n = int(math.floor(steps))
+    f = steps - n
+    if n == 0 and f == 0.0:
         for i in range(4):
             ws[out + i] = cmd[i]
         return
     head = int(ws[W_CMDQ_HEAD])
     for i in range(4):
         ws[W_CMDQ + 4 * head + i] = cmd[i]
-    old = (head - n) % MAX_DELAY_STEPS
+    a = (head - n) % MAX_DELAY_STEPS
+    b = (head - n - 1) % MAX_DELAY_STEPS
     for i in range(4):
-        ws[out + i] = ws[W_CMDQ + 4 * old + i]
+        ws[out + i] = (1.0 - f) * ws[W_CMDQ + 4 * a + i] + f * ws[W_CMDQ + 4 * b + i]
     ws[W_CMDQ_HEAD] = (head + 1) % MAX_DELAY_STEPS
 
 

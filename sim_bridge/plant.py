@@ -113,7 +113,11 @@ def plant_step(x, omega_sq, fext, vp, dt):
     return plant_step_in(x, omega_sq, 0, fext[0], fext[1], fext[2], vp, dt, work, 0)
 
 
-N_WORK = 5 * 12 + 4  # k1..k4, the intermediate state, U1..U4
+# Work area: k1..k4, the intermediate state, U1..U4, then at CONTACT what ground contact
+# took away in the last step: velocity vx, vy, vz (m/s), roll and pitch (rad). An IMU sees
+# that as an impulse; without it an estimator would never learn the vehicle had landed.
+N_WORK = 5 * 12 + 4 + 5
+CONTACT = 5 * 12 + 4
 
 
 @jit
@@ -145,14 +149,19 @@ def plant_step_in(x, om, oa, f0, f1, f2, vp, dt, work, wa):
         if not math.isfinite(work[tmp + i]):
             return PLANT_NONFINITE
     work[u] = u1
-
+    c = wa + CONTACT
+    for i in range(5):
+        work[c + i] = 0.0
     if work[tmp + Z] <= 0.0:
         work[tmp + Z] = 0.0
         if work[tmp + VZ] < 0.0:
+            work[c + 2] = work[tmp + VZ]
             work[tmp + VZ] = 0.0
         lift = u1 * math.cos(work[tmp + PHI]) * math.cos(work[tmp + THETA]) + f2 - vp[P_MASS] * vp[P_GRAVITY]
         if lift <= 0.0:
             # Resting on the ground: the gear holds it level and still (yaw angle kept).
+            work[c], work[c + 1] = work[tmp + VX], work[tmp + VY]
+            work[c + 3], work[c + 4] = work[tmp + PHI], work[tmp + THETA]
             for i in (VX, VY, VZ, PHI, THETA, P, Q, R):
                 work[tmp + i] = 0.0
     for i in range(12):
@@ -182,6 +191,16 @@ def inertial_from_body(phi, theta, psi, bx, by, bz):
     vy = cth * sps * bx + (sth * sph * sps + cph * cps) * by + (cph * sth * sps - sph * cps) * bz
     vz = -sth * bx + sph * cth * by + cph * cth * bz
     return vx, vy, vz
+
+
+@jit
+def flight_specific_force(x, omega_sq, fext, vp):
+    """Thrust and external force per unit mass, body FLU (m/s²): the specific force without
+    the ground's part (the sensors add that from what contact did in the step)."""
+    m = vp[P_MASS]
+    u1 = vp[P_KF] * (omega_sq[0] + omega_sq[1] + omega_sq[2] + omega_sq[3])
+    bx, by, bz = body_from_inertial(x[PHI], x[THETA], x[PSI], fext[0] / m, fext[1] / m, fext[2] / m)
+    return bx, by, bz + u1 / m
 
 
 @jit

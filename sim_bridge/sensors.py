@@ -39,7 +39,7 @@ from .boundary import (
     S_TRUTH,
 )
 from .jit import jit, jit_inline
-from .plant import body_from_inertial, specific_force_body
+from .plant import CONTACT, body_from_inertial, flight_specific_force
 from .rng import normal_pair, uniform
 from .state import N_STATE, PHI, PSI, THETA, VX, P, X, Z
 from .world_layout import (
@@ -108,6 +108,7 @@ from .world_layout import (
     W_SENSE,
     W_SLOW_COUNT,
     W_T,
+    W_WORK,
 )
 
 # FAILURE_TYPE (MAVLink common.xml).
@@ -118,6 +119,8 @@ INTERMITTENT_DROP = 0.5  # share of a sensor's samples an intermittent fault dro
 # What a "wrong" sensor adds: plausible, persistent and wrong.
 WRONG_ACC = 1.5  # m/s² on body x
 WRONG_GYRO = 0.05  # rad/s on body z (a 2.9°/s drift)
+ACC_RANGE = 16.0 * 9.80665  # m/s²: the accelerometer's full scale (±16 g), where it clips
+GYR_RANGE = math.radians(2000.0)  # rad/s: the gyroscope's (±2000 °/s)
 WRONG_BARO = -600.0  # Pa (reads about 50 m high)
 WRONG_GPS = 30.0  # m east
 # Ranges garbage is drawn from (a sensor's full scale, or any fix).
@@ -204,6 +207,11 @@ def _dropped(ftype, ws, slow_slot, rng):
     return False
 
 
+@jit_inline
+def _clip(v, limit):
+    return min(max(v, -limit), limit)
+
+
 @jit
 def _garbage(rng, scale):
     return scale * (2.0 * uniform(rng, R_FAIL) - 1.0)
@@ -225,11 +233,26 @@ def _imu(x, wc, ws, rng, vp, dt, sens):
     """Accelerometer and gyroscope: one part, one queue; each half can fail on its own."""
     t = ws[W_T]
     fa, fg = int(ws[W_FAIL_ACC]), int(ws[W_FAIL_GYRO])
-    fx, fy, fz = specific_force_body(x, ws[W_OMSQ : W_OMSQ + 4], ws[W_FORCE : W_FORCE + 3], vp)
+    # The mean specific force over the last step: thrust and external force, plus what the
+    # ground did (holding the vehicle up, or stopping it at touch-down within the step).
+    fx, fy, fz = flight_specific_force(x, ws[W_OMSQ : W_OMSQ + 4], ws[W_FORCE : W_FORCE + 3], vp)
+    c = W_WORK + CONTACT
+    ix, iy, iz = body_from_inertial(x[PHI], x[THETA], x[PSI], -ws[c] / dt, -ws[c + 1] / dt, -ws[c + 2] / dt)
+    fx, fy, fz = fx + ix, fy + iy, fz + iz
     na = _noise3(rng, R_ACC, wc[C_ACC_NOISE] / math.sqrt(dt))
     ng = _noise3(rng, R_GYR, wc[C_GYR_NOISE] / math.sqrt(dt))
-    acc = (fx + ws[W_ACC_BIAS] + na[0], fy + ws[W_ACC_BIAS + 1] + na[1], fz + ws[W_ACC_BIAS + 2] + na[2])
-    gyr = (x[P] + ws[W_GYR_BIAS] + ng[0], x[P + 1] + ws[W_GYR_BIAS + 1] + ng[1], x[P + 2] + ws[W_GYR_BIAS + 2] + ng[2])
+    acc = (
+        _clip(fx + ws[W_ACC_BIAS] + na[0], ACC_RANGE),
+        _clip(fy + ws[W_ACC_BIAS + 1] + na[1], ACC_RANGE),
+        _clip(fz + ws[W_ACC_BIAS + 2] + na[2], ACC_RANGE),
+    )
+    gx = x[P] - ws[c + 3] / dt  # levelled by the gear: roll and pitch rates of that step
+    gy = x[P + 1] - ws[c + 4] / dt
+    gyr = (
+        _clip(gx + ws[W_GYR_BIAS] + ng[0], GYR_RANGE),
+        _clip(gy + ws[W_GYR_BIAS + 1] + ng[1], GYR_RANGE),
+        _clip(x[P + 2] + ws[W_GYR_BIAS + 2] + ng[2], GYR_RANGE),
+    )
     _walk3(ws, W_ACC_BIAS, rng, R_ACC, wc[C_ACC_RW], dt)
     _walk3(ws, W_GYR_BIAS, rng, R_GYR, wc[C_GYR_RW], dt)
     acc_ok = not _dropped(fa, ws, 0, rng)

@@ -21,7 +21,7 @@ from .boundary import N_SENSOR
 from .figures import BY_NAME, FIGURES, WORLDS
 from .jit import jit_inline
 from .motors import delayed, rotors
-from .plant import body_from_inertial, inertial_from_body, plant_step_in
+from .plant import body_from_inertial, inertial_from_body, plant_step_in, specific_force
 from .rng import seed_streams
 from .sensors import FAIL_OK, FAIL_STUCK, init_biases, q_reset, sense
 from .state import N_STATE, PHI, PSI, THETA, VX, VY, VZ, Z
@@ -233,3 +233,14 @@ class World:
     def force(self) -> np.ndarray:
         """External force (disturbance + drag) applied over the last step, N, ENU."""
         return self.ws[W_FORCE : W_FORCE + 3]
+
+    def specific_force(self) -> tuple[float, float, float]:
+        """What an ideal accelerometer reads now (m/s², body FLU): ground truth."""
+        return specific_force(self.x, self.omega_sq, self.force, self.vp)
+
+    def airspeed(self) -> float:
+        """Speed through the air over the last step (m/s; ground speed in still air)."""
+        a = self.ws[W_AIRSPEED : W_AIRSPEED + 3]
+        if not np.any(a):
+            return float(np.linalg.norm(self.x[VX : VZ + 1]))
+        return float(np.linalg.norm(a))

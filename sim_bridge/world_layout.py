@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from .figures import FIGURES
 from .layout import Layout
+from .plant import N_WORK
 
 # ---- configuration ------------------------------------------------------------------------
 CONFIG = Layout("world config")
@@ -82,7 +83,7 @@ W_GPS_NEXT = _w("gps_next", 1, "s", "time of the next GPS solution")
 W_TURB = _w("turb", 5, "", "Dryden filter states: u, v (2), w (2)")
 W_GUST = _w("gust", 3, "m/s", "turbulence velocity, ENU")
 W_AIRSPEED = _w("airspeed", 3, "m/s", "air-relative velocity of the vehicle, ENU")
-W_WORK = _w("work", 64, "", "scratch of the plant's RK4 step")
+W_WORK = _w("work", N_WORK, "", "scratch of the plant's RK4 step; then what ground contact removed")
 # Injected failures (FAILURE_TYPE per unit; motor: per rotor).
 W_FAIL_GYRO = _w("fail_gyro")
 W_FAIL_ACC = _w("fail_accel")

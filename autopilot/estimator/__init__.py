@@ -21,6 +21,7 @@ from .layout import (
     E_FLAGS,
     E_GOOD,
     E_MODE,
+    E_P,
     E_RATES,
     E_T,
     EC_TYPE,
@@ -63,9 +64,13 @@ class Estimator:
         self.scratch = np.zeros(N_SCRATCH)
         self.reset()
 
-    def reset(self) -> None:
+    def reset(self, start=(0.0, 0.0, 0.0)) -> None:
+        """Forget everything; ``start`` (m, ENU) is where the vehicle is when it aligns (the
+        origin for a vehicle on the ground at home, as PX4 assumes): it sets the barometer's
+        zero. The horizontal part is held only until GPS navigation starts."""
         self.est[:] = 0.0
         self.xhat[:] = 0.0
+        self.est[E_P : E_P + 3] = start
         ekf_reset(self.est)
 
     @property

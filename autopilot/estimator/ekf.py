@@ -57,6 +57,8 @@ from .layout import (
     E_ALIGN_ACC,
     E_ALIGN_N,
     E_BA,
+    E_BARO_H,
+    E_BARO_SEEN,
     E_BARO_T,
     E_BG,
     E_BH,
@@ -103,6 +105,7 @@ from .layout import (
     EC_GRAVITY,
     EC_GYR_B_NOISE,
     EC_GYR_NOISE,
+    EC_HGT_REF,
     EC_MAG_DELAY,
     EC_MAG_FIELD,
     EC_MAG_GATE,
@@ -136,6 +139,7 @@ from .layout import (
 )
 from .quat import q_from_euler, q_from_rotvec, q_mul, q_normalised, q_to_euler, q_to_r
 
+HGT_REF_BARO, HGT_REF_GPS = 0, 1
 ALIGN_SAMPLES = 20  # accelerometer samples averaged for the initial tilt (0.1 s)
 GPS_CHECK_T = 1.0  # s the GPS checks must pass before navigation starts
 FAKE_PERIOD = 0.2  # s between constant-position fusions while not navigating
@@ -144,12 +148,13 @@ SENSOR_TIMEOUT = 0.1  # s without an IMU half before the estimate it carries is 
 AID_RECENT = 1.0  # s: aiding counts as active if fused within this
 TILT_SD_MAX = 0.1  # rad: attitude flagged valid below this 1σ tilt
 ACC_CLIP = 0.95 * 16.0 * 9.80665  # m/s²: near the ±16 g full scale, a sample is clipping
+CLIP_EXCESS = 10.0 * 9.80665  # m/s²: how much a clipping accelerometer may miss (1σ)
 COV_MAX = 1e8
 N_SCRATCH = N_ERR * N_ERR + 6 * N_ERR + 18
 # Initial standard deviations.
 SD_TILT0, SD_YAW0 = 0.02, 0.1  # rad
 SD_V0, SD_P0 = 0.5, 1.0  # m/s, m (before GPS: constant-position fusion keeps them bounded)
-SD_BG0, SD_BA0, SD_BH0 = 0.01, 0.2, 2.0  # rad/s, m/s², m
+SD_BG0, SD_BA0, SD_BH0 = 0.01, 0.2, 0.05  # rad/s, m/s², m (the bias is defined at alignment)
 # ISA, for the barometer's height (the flight stack's own copy of the standard atmosphere).
 _P0, _T0, _LAPSE, _G0, _R_AIR = 101325.0, 288.15, 0.0065, 9.80665, 287.05287
 
@@ -195,6 +200,15 @@ def _reset_cov(cov):
 
 
 @jit
+def _set_block_1(cov, i, sd):
+    """Uncorrelate state i from the rest and give it variance sd²."""
+    for j in range(N_ERR):
+        cov[i * N_ERR + j] = 0.0
+        cov[j * N_ERR + i] = 0.0
+    cov[i * N_ERR + i] = sd * sd
+
+
+@jit
 def _set_block(cov, first, sd):
     """Uncorrelate states first..first+2 from the rest and give them variance sd²."""
     for k in range(3):
@@ -233,6 +247,8 @@ def _predict(est, ec, acc, gyr, dt, r, s, scratch, col):
     _phi_rows(scratch, True, cov, r, s, dt, col)
     qg = ec[EC_GYR_NOISE] ** 2 * dt
     qa = ec[EC_ACC_NOISE] ** 2 * dt
+    if abs(acc[0]) >= ACC_CLIP or abs(acc[1]) >= ACC_CLIP or abs(acc[2]) >= ACC_CLIP:
+        qa += (CLIP_EXCESS * dt) ** 2  # clipping: the sample says too little, by an unknown amount
     qbg = ec[EC_GYR_B_NOISE] ** 2 * dt
     qba = ec[EC_ACC_B_NOISE] ** 2 * dt
     for i in range(3):
@@ -389,12 +405,10 @@ def _fuse_mag(est, ec, sens, dt, rows, dx, pht, r):
 
 @jit
 def _fuse_baro(est, ec, sens, dt, rows, dx, pht):
-    h = baro_altitude(sens[S_BARO_P]) - ec[EC_ORIGIN_ALT]
+    """Barometer height: the height reference (PX4's default, EKF2_HGT_REF baro), with its
+    bias against GPS height estimated slowly (``EKF_BARO_B_NOISE``)."""
+    h = est[E_BARO_H]
     o = _past(est, ec[EC_BARO_DELAY], dt)
-    if est[E_BARO_T] < 0.0:  # first sample while navigating: it sets the bias
-        est[E_BH] = h - est[o + 2]
-        est[E_BARO_T] = est[E_T]
-        return
     row = rows[0]
     _axis_row(row, I_P + 2, 1.0)
     row[I_BH] = 1.0
@@ -406,6 +420,12 @@ def _fuse_baro(est, ec, sens, dt, rows, dx, pht):
     if ratio <= 1.0:
         _inject(est, dx)
         est[E_BARO_T] = est[E_T]
+    elif est[E_T] - est[E_BARO_T] > ec[EC_NOAID_TOUT]:
+        # Rejected for too long: reset the height to the barometer (as PX4 does).
+        est[E_P + 2] += h - (est[o + 2] + est[E_BH])
+        _set_block_1(cov, I_P + 2, ec[EC_BARO_NOISE])
+        est[E_BARO_T] = est[E_T]
+        est[E_RESETS] += 1.0
 
 
 @jit
@@ -425,10 +445,12 @@ def _start_nav(est, ec, sens):
     d = ec[EC_GPS_DELAY]
     for i in range(3):
         est[E_V + i] = sens[S_GPS_VEL + i]
+    for i in range(2):  # the height stays the barometer's
         est[E_P + i] = sens[S_GPS_POS + i] + sens[S_GPS_VEL + i] * d
     cov = est[E_COV : E_COV + N_ERR * N_ERR]
     _set_block(cov, I_V, max(ec[EC_GPS_V_NOISE], 0.05))
-    _set_block(cov, I_P, max(ec[EC_GPS_P_NOISE], ec[EC_GPS_Z_NOISE], 0.1))
+    for i in range(2):
+        _set_block_1(cov, I_P + i, max(ec[EC_GPS_P_NOISE], 0.1))
     # Re-fill the history with the new position so delayed samples compare against it.
     for k in range(N_BUF):
         o = E_BUF + k * BUF_W
@@ -453,7 +475,6 @@ def _fuse_gps(est, ec, sens, dt, rows, dx, pht):
             est[E_MODE] = MODE_NAV
             est[E_NAV_T] = t
             est[E_AID_T] = t
-            est[E_BARO_T] = -1.0
         return
     if sens[S_GPS_FIX] < GPS_FIX_3D:
         return
@@ -474,9 +495,11 @@ def _fuse_gps(est, ec, sens, dt, rows, dx, pht):
         _axis_row(rows[i], I_P + i, 1.0)
         innovs[i] = sens[S_GPS_POS + i] - est[o + i]
     r_pos = _fuse_group(cov, rows, innovs, [rp, rp, rp], 2, gate, dx, pht)
-    _axis_row(rows[0], I_P + 2, 1.0)
-    innovs[0] = sens[S_GPS_POS + 2] - est[o + 2]
-    r_hgt = _fuse_group(cov, rows, innovs, [ec[EC_GPS_Z_NOISE] ** 2, 1.0, 1.0], 1, gate, dx, pht)
+    r_hgt = 0.0
+    if ec[EC_HGT_REF] == HGT_REF_GPS:
+        _axis_row(rows[0], I_P + 2, 1.0)
+        innovs[0] = sens[S_GPS_POS + 2] - est[o + 2]
+        r_hgt = _fuse_group(cov, rows, innovs, [ec[EC_GPS_Z_NOISE] ** 2, 1.0, 1.0], 1, gate, dx, pht)
     _inject(est, dx)
     est[E_VEL_RATIO] = r_vel
     est[E_POS_RATIO] = r_pos
@@ -506,10 +529,10 @@ def _fuse_fake(est, ec, rows, dx, pht):
         _axis_row(rows[i], I_V + i, 1.0)
         innovs[i] = -est[E_V + i]
     _fuse_group(cov, rows, innovs, [rv, rv, rv], 3, 1e6, dx, pht)
-    for i in range(3):
+    for i in range(2):  # the barometer holds the height
         _axis_row(rows[i], I_P + i, 1.0)
         innovs[i] = est[E_HOLD_P + i] - est[E_P + i]
-    _fuse_group(cov, rows, innovs, [rv, rv, rv], 3, 1e6, dx, pht)
+    _fuse_group(cov, rows, innovs, [rv, rv, rv], 2, 1e6, dx, pht)
     _inject(est, dx)
 
 
@@ -543,12 +566,15 @@ def _align(est, ec):
     q = q_from_euler(phi, theta, psi)
     for i in range(4):
         est[E_Q + i] = q[i]
+    # Height: where the vehicle is told it starts (0: on the ground at the origin, as PX4
+    # assumes); the barometer's reading there is its bias.
+    est[E_BH] = est[E_BARO_H] - est[E_P + 2]
+    est[E_BARO_T] = est[E_T]
     for i in range(3):
         est[E_V + i] = 0.0
         est[E_HOLD_P + i] = est[E_P + i]
         est[E_BG + i] = 0.0
         est[E_BA + i] = 0.0
-    est[E_BH] = 0.0
     _reset_cov(est[E_COV : E_COV + N_ERR * N_ERR])
     est[E_MODE] = MODE_ATTITUDE
     est[E_FAKE_T] = est[E_T]
@@ -586,6 +612,9 @@ def ekf_step(sens, ec, est, xhat, dt, scratch):
         for i in range(3):
             est[E_MAG_LAST + i] = sens[S_MAG + i]
         est[E_MAG_SEEN] = 1.0
+    if sens[S_BARO_NEW] != 0.0:
+        est[E_BARO_H] = baro_altitude(sens[S_BARO_P]) - ec[EC_ORIGIN_ALT]
+        est[E_BARO_SEEN] = 1.0
     acc_fresh = t - est[E_ACC_T] <= SENSOR_TIMEOUT
     gyr_fresh = t - est[E_GYR_T] <= SENSOR_TIMEOUT
     n2 = N_ERR * N_ERR
@@ -606,7 +635,7 @@ def ekf_step(sens, ec, est, xhat, dt, scratch):
             for i in range(3):
                 est[E_ALIGN_ACC + i] += sens[S_ACC + i]
             est[E_ALIGN_N] += 1.0
-        if est[E_ALIGN_N] >= ALIGN_SAMPLES and est[E_MAG_SEEN] != 0.0 and gyr_fresh:
+        if est[E_ALIGN_N] >= ALIGN_SAMPLES and est[E_MAG_SEEN] != 0.0 and est[E_BARO_SEEN] != 0.0 and gyr_fresh:
             _align(est, ec)
     else:
         if acc_fresh and gyr_fresh:
@@ -614,7 +643,7 @@ def ekf_step(sens, ec, est, xhat, dt, scratch):
         _push(est)
         if sens[S_MAG_NEW] != 0.0:
             _fuse_mag(est, ec, sens, dt, rows, dx, pht, r)
-        if est[E_MODE] == MODE_NAV and sens[S_BARO_NEW] != 0.0:
+        if sens[S_BARO_NEW] != 0.0:
             _fuse_baro(est, ec, sens, dt, rows, dx, pht)
         if sens[S_GPS_NEW] != 0.0:
             _fuse_gps(est, ec, sens, dt, rows, dx, pht)

@@ -21,6 +21,7 @@ ACCEPTED, DENIED, UNSUPPORTED, FAILED = (
     M.MAV_RESULT_FAILED,
 )
 FORCE_MAGIC = 21196
+FAILURE_UNIT_MAVLINK = 105
 
 
 class Cmd:
@@ -71,12 +72,14 @@ class CommandService:
             c.MAV_CMD_DO_SET_HOME: self.set_home,
             c.MAV_CMD_DO_FLIGHTTERMINATION: self.flight_termination,
             c.MAV_CMD_PREFLIGHT_STORAGE: self.preflight_storage,
+            c.MAV_CMD_INJECT_FAILURE: self.inject_failure,
         }
 
     def handle(self, link, peer, msg) -> None:
         cmd = Cmd(msg)
         handler = self.handlers.get(cmd.command)
         self._after = None
+        self._after_ack = None
         if handler is None:
             result = UNSUPPORTED
         else:
@@ -87,6 +90,9 @@ class CommandService:
                 result = DENIED
         ack = M.MAVLink_command_ack_message(cmd.command, result, 0, 0, peer.sysid, peer.compid)
         link.send_to(ack, peer.addr)
+        if self._after_ack is not None:
+            self._after_ack()
+            self._after_ack = None
         if self._after:  # messages that follow the ACK (REQUEST_MESSAGE and the like)
             for m in self._after:
                 link.send_to(m, peer.addr)
@@ -218,6 +224,26 @@ class CommandService:
         if action == 0.0:
             return ACCEPTED
         return UNSUPPORTED
+
+    # ---- failure injection (PX4's SYS_FAILURE_EN / MAV_CMD_INJECT_FAILURE) -----------------
+    def inject_failure(self, cmd, link, peer):
+        """param1 FAILURE_UNIT, param2 FAILURE_TYPE, param3 instance (0 = all, 1-based)."""
+        v = self.vehicle
+        if int(v.params["SYS_FAILURE_EN"]) != 1:
+            self.server.statustext("warning", "Failure injection disabled (SYS_FAILURE_EN = 0)")
+            return DENIED
+        for i, what in ((0, "unit"), (1, "type"), (2, "instance")):
+            if not (math.isfinite(cmd.p[i]) and cmd.p[i] == int(cmd.p[i]) and cmd.p[i] >= 0):
+                raise ValueError(f"failure {what} {cmd.p[i]!r} is not a whole number")
+        unit, ftype, instance = int(cmd.p[0]), int(cmd.p[1]), int(cmd.p[2])
+        ok, reason = v.inject_failure(unit, ftype, instance)
+        if not ok:
+            self.server.statustext("warning", f"Failure injection: {reason}")
+            return UNSUPPORTED
+        self.server.statustext("warning" if ftype else "info", f"Failure injection: {reason}")
+        if unit == FAILURE_UNIT_MAVLINK:  # after this ACK the links obey it
+            self._after_ack = lambda: self.server.set_tx_fault(ftype)
+        return ACCEPTED
 
     # ---- messages on request ---------------------------------------------------------------
     def request_message(self, cmd, link, peer):

@@ -7,12 +7,15 @@ polls them between steps.
 
 from __future__ import annotations
 
+import random
 import socket
 import struct
 import time
 
 from .dialect import mavlink
 
+TX_OFF, TX_INTERMITTENT = 1, 7  # FAILURE_TYPE of an injected MAVLink-signal failure
+TX_INTERMITTENT_DROP = 0.5  # share of outgoing messages an intermittent link loses
 PEER_TIMEOUT = 10.0  # s (wall) after which a peer that was heard, not configured, is dropped
 RECV_SIZE = 65535
 
@@ -49,6 +52,8 @@ class UdpLink:
         if target is not None:
             self.peers[target] = Peer(target, True, sysid, compid)
         self.sent = 0
+        self.tx_fault = 0  # FAILURE_TYPE injected into sending (0 none)
+        self.tx_dropped = 0
         self.send_errors = 0
 
     def fileno(self) -> int:
@@ -124,6 +129,9 @@ class UdpLink:
         self._sendto(buf, addr)
 
     def _sendto(self, buf: bytes, addr) -> None:
+        if self.tx_fault and (self.tx_fault == TX_OFF or random.random() < TX_INTERMITTENT_DROP):
+            self.tx_dropped += 1  # an injected MAVLink-signal failure (MAV_CMD_INJECT_FAILURE)
+            return
         try:
             self.sock.sendto(buf, addr)
             self.sent += 1

@@ -283,6 +283,12 @@ class MavlinkServer:
                     if self.errors <= 10:
                         log.warning("stream %s failed: %s\n%s", BY_ID[mid].name, exc, traceback.format_exc(limit=3))
 
+    def set_tx_fault(self, ftype: int) -> None:
+        """An injected MAVLink-signal failure: every link stops sending (OFF), loses half of what
+        it sends (INTERMITTENT) or is well again (OK). Receiving goes on, so it can be undone."""
+        for link in self.links:
+            link.tx_fault = ftype
+
     def broadcast(self, msg) -> None:
         for link in self.links:
             link.send(msg)

@@ -11,6 +11,7 @@ second when the simulation runs slower than real time.
 from __future__ import annotations
 
 from ..dialect import mavlink as M
+from .estimator import EstimatorStatus, HilStateQuaternion, Odometry
 from .sensors import GpsRawInt, HighresImu, ScaledImu, ScaledPressure, Vibration
 from .state import (
     Attitude,
@@ -55,6 +56,9 @@ STREAMS = [
     ScaledImu(),
     ScaledPressure(),
     Vibration(),
+    EstimatorStatus(),
+    Odometry(),
+    HilStateQuaternion(),
     AttitudeTarget(),
     PositionTargetLocalNed(),
     ServoOutputRaw(),

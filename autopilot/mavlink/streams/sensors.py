@@ -100,7 +100,7 @@ class GpsRawInt(Stream):
 
     def build(self, v):
         s = v.core.sens
-        stale = v.core.t - v.gps_rx_t > 1.0
+        stale = not v.health.present("gps")
         if stale:
             return M.MAVLink_gps_raw_int_message(
                 v.time_usec, M.GPS_FIX_TYPE_NO_GPS, 0, 0, 0, 65535, 65535, 65535, 65535, 255

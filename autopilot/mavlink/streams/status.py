@@ -42,7 +42,10 @@ class SysStatus(Stream):
 
     def build(self, v):
         b = v.battery
-        health = _SENSORS
+        health = M.MAV_SYS_STATUS_SENSOR_BATTERY if b.remaining > 0.0 else 0
+        for name, ok in v.health.sys_status().items():
+            if ok:
+                health |= getattr(M, "MAV_SYS_STATUS_" + ("AHRS" if name == "AHRS" else "SENSOR_" + name))
         prearm = M.MAV_SYS_STATUS_PREARM_CHECK
         if not v.commander.prearm_failures() or v.commander.armed:
             health |= prearm
