@@ -33,6 +33,9 @@ def cmd_analyze(args) -> int:
 def cmd_bench(args) -> int:
     from sim_bridge.figures import WORLDS
 
+    if args.world not in WORLDS:
+        print(f"error: --world {args.world!r}: choose one of {', '.join(WORLDS)}", file=sys.stderr)
+        return 2
     from . import bench
 
     if args.helix_sensitivity:
@@ -43,7 +46,7 @@ def cmd_bench(args) -> int:
             _write_json(args.json, {"helix_sensitivity": rows})
         return 0
     if args.batch_speed:
-        rows = bench.batch_speed()
+        rows = bench.batch_speed(world=args.world)
         print(bench.format_batch_speed(rows))
         if args.json:
             _write_json(args.json, {"batch_speed": rows})
@@ -71,9 +74,6 @@ def cmd_bench(args) -> int:
             for p in plot_steps(results, args.plots):
                 print(f"wrote {p}")
         return 0
-    if args.world not in WORLDS:
-        print(f"error: --world {args.world!r}: choose one of {', '.join(WORLDS)}", file=sys.stderr)
-        return 2
     if args.speed:
         sp = bench.speed(repeats=args.repeats, world=args.world)
         print(bench.format_speed(sp))
@@ -168,6 +168,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     v.add_argument("--speedup", type=float, metavar="X", help="simulation speed-up, sets SIM_SPEEDUP (0.1..1000)")
     v.add_argument("--home", metavar="LAT,LON,ALT", help="home position: degrees, degrees, m AMSL")
+    v.add_argument(
+        "--world",
+        choices=("paper", "typical"),
+        help="simulated world, sets SIM_WORLD: paper (ideal, truth) or typical (sensors, EKF, motor lag)",
+    )
     v.add_argument(
         "--params", metavar="FILE", help="parameter file, JSON (default ~/.local/state/quadsim/params-sys<N>.json)"
     )

@@ -25,6 +25,7 @@ from sim_bridge.vehicle import VehicleParams
 
 from .controllers import LQIController, LQRController, PDController
 
+MOTOR_TAUS = (0.0, 0.03)  # s: the paper's rotors and the typical world's (SIM_MOT_TAU)
 PAPER_PM_DEG = 63.6
 PAPER_WC = 36.4
 
@@ -56,6 +57,73 @@ def lq_spectral_radius(a, b, k, dt: float, n_int: int = 0) -> float:
         m[n:, :n] = dt * a[n:, :n]  # the augmented model's −C rows: ξ̇ = −C x (r = 0)
         m[n:, n:] = np.eye(n_int)
     return float(np.abs(np.linalg.eigvals(m)).max())
+
+
+def lq_spectral_radius_actuated(a, b, k, dt: float, n_int: int = 0, delay: float = 0.0, tau: float = 0.0) -> float:
+    """:func:`lq_spectral_radius` with the world's actuator between law and plant: the command
+    reaches the rotors ``delay`` s late (fractions of a step as the world applies them, the
+    step's mean) and the thrusts follow through a first-order lag ``tau`` (the rotor speed's,
+    linearised about hover; the plant sees the lagged value's mean over each step)."""
+    n = a.shape[0] - n_int
+    sysd = ct.sample_system(ct.ss(a[:n, :n], b[:n], np.eye(n), 0), dt, "zoh")
+    ad, bd = sysd.A, sysd.B
+    m_in = b.shape[1]
+    steps = max(delay, 0.0) / dt
+    nd, frac = int(math.floor(steps)), steps - math.floor(steps)
+    n_buf = nd + (1 if frac > 0.0 else 0)
+    lag = tau > 0.0
+    nz = n + n_int + (m_in if lag else 0) + m_in * n_buf
+    iw = n + n_int
+    ib = iw + (m_in if lag else 0)
+    u_now = np.zeros((m_in, nz))
+    u_now[:, : n + n_int] = -k
+
+    def past(j):  # u of j steps ago as a map of the state
+        if j == 0:
+            return u_now
+        r = np.zeros((m_in, nz))
+        r[:, ib + m_in * (j - 1) : ib + m_in * j] = np.eye(m_in)
+        return r
+
+    c = (1.0 - frac) * past(nd) + (frac * past(nd + 1) if frac > 0.0 else 0.0)
+    if lag:
+        e = math.exp(-dt / tau)
+        g = tau / dt * (1.0 - e)
+        w = np.zeros((m_in, nz))
+        w[:, iw : iw + m_in] = np.eye(m_in)
+        applied = c + g * (w - c)
+    else:
+        applied = c
+    t = np.zeros((nz, nz))
+    t[:n, :n] = ad
+    t[:n] += bd @ applied
+    if n_int:
+        t[n : n + n_int, :n] = dt * a[n:, :n]
+        t[n : n + n_int, n : n + n_int] = np.eye(n_int)
+    if lag:
+        t[iw : iw + m_in] = e * w + (1.0 - e) * c
+    if n_buf:
+        t[ib : ib + m_in] = u_now
+        for j in range(1, n_buf):
+            t[ib + m_in * j : ib + m_in * (j + 1), ib + m_in * (j - 1) : ib + m_in * j] = np.eye(m_in)
+    return float(np.abs(np.linalg.eigvals(t)).max())
+
+
+def delay_margin(a, b, k, dt: float, n_int: int = 0, tau: float = 0.0, limit: float = 0.05) -> float:
+    """The largest actuator delay (s, to 0.1 ms) under which the sampled loop with motor lag
+    ``tau`` stays stable; ``limit`` if it is stable up to there, 0 if not even without delay."""
+    if lq_spectral_radius_actuated(a, b, k, dt, n_int, 0.0, tau) >= 1.0:
+        return 0.0
+    lo, hi = 0.0, limit
+    if lq_spectral_radius_actuated(a, b, k, dt, n_int, hi, tau) < 1.0:
+        return limit
+    while hi - lo > 1e-4:
+        mid = 0.5 * (lo + hi)
+        if lq_spectral_radius_actuated(a, b, k, dt, n_int, mid, tau) < 1.0:
+            lo = mid
+        else:
+            hi = mid
+    return lo
 
 
 def _margins(loop) -> dict:
@@ -100,8 +168,14 @@ def analyze(
     yaw = _margins(pd_loop(g["kp_yaw"], g["kd_yaw"], vehicle.izz, g["n_filter"]))
     roll_d = _margins(pd_loop_discrete(g["kp_att"], g["kd_att"], vehicle.ixx, g["n_filter"], dt))
     yaw_d = _margins(pd_loop_discrete(g["kp_yaw"], g["kd_yaw"], vehicle.izz, g["n_filter"], dt))
+    margins = {}
+    for name, ctl, n_int in (("lqr", lqr, 0), ("lqi", lqi, 4)):
+        margins[name] = {
+            f"tau_{int(round(1000 * tau))}ms": delay_margin(ctl.a, ctl.b, ctl.k, dt, n_int, tau) for tau in MOTOR_TAUS
+        }
     return {
         "dt_s": dt,
+        "delay_margin_s": margins,
         "pd": {
             "roll_pitch": {**roll, "paper_phase_margin_deg": PAPER_PM_DEG, "paper_crossover_rad_s": PAPER_WC},
             "yaw": yaw,
@@ -158,4 +232,14 @@ def format_report(rep: dict) -> str:
             f"  as simulated ({dt_ms:g} ms, ZOH): spectral radius {r['as_simulated_spectral_radius']:.5f} (< 1: "
             f"{r['as_simulated_spectral_radius'] < 1})",
         ]
+    dm = rep.get("delay_margin_s")
+    if dm:
+        lines += ["", "Actuator delay margin (largest SIM_ACT_DELAY with the sampled loop stable), by motor lag:"]
+        for key, row in dm.items():
+            cells = ", ".join(f"{1000 * v:.1f} ms at τ = {k[4:-2]} ms" for k, v in row.items())
+            lines.append(f"  {key.upper()}: {cells}")
+        lines.append(
+            "  The typical world has 2 ms of delay and τ = 30 ms: the paper's LQI (torque weights 0.1) is not"
+            " stable there."
+        )
     return "\n".join(lines)

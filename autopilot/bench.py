@@ -279,7 +279,9 @@ def format_sensitivity(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
-def batch_speed(sizes=(1, 10, 100, 1000, 4000), seconds: float = 2.0, threads=(1, None)) -> list[dict]:
+def batch_speed(
+    sizes=(1, 10, 100, 1000, 4000), seconds: float = 2.0, threads=(1, None), world: str = "paper"
+) -> list[dict]:
     """Closed-loop vehicle-steps per second of the batch path, per controller and vehicle count,
     on one core and on all of them (numba threads). Best of 3; compilation excluded."""
     import numba
@@ -300,11 +302,11 @@ def batch_speed(sizes=(1, 10, 100, 1000, 4000), seconds: float = 2.0, threads=(1
                 ctls = [make_controller(name) for _ in range(n)]
                 vehicles = [VehicleParams()] * n
                 x0s = np.tile(x0, (n, 1))
-                simulate_batch(traj, ctls[:1], vehicles[:1], x0s[:1], 0.05)  # compile / warm up
+                simulate_batch(traj, ctls[:1], vehicles[:1], x0s[:1], 0.05, world=world, preroll=0.0)  # compile
                 best = np.inf
                 for _ in range(3):
                     t0 = time.perf_counter()
-                    simulate_batch(traj, ctls, vehicles, x0s, seconds, stride=4)
+                    simulate_batch(traj, ctls, vehicles, x0s, seconds, stride=4, world=world, preroll=0.0)
                     best = min(best, time.perf_counter() - t0)
                 steps = n * int(round(seconds / DEFAULT_DT))
                 rows.append(

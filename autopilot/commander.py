@@ -32,6 +32,8 @@ INFO, NOTICE, WARNING, CRITICAL = "info", "notice", "warning", "critical"
 LANDED_Z = 0.05  # m: below this, with little speed and no climb asked for, the vehicle is on the ground
 LANDED_SPEED = 0.25  # m/s
 LANDED_TIME = 0.3  # s the condition must hold
+DESCEND_THRUST = 0.85  # share of hover thrust a vehicle with no height estimate descends on
+LANDED_THRUST = 0.8  # share of hover thrust: asked down, not moving and below it, it is on the ground
 MOVING = 0.3  # m/s: faster than this, an automatic move brakes first
 
 
@@ -86,7 +88,9 @@ class Commander:
         self.home = (0.0, 0.0, 0.0)  # home point, flight-core frame (set by the vehicle)
         self.failsafes = None  # autopilot.failsafe.Failsafes, attached by the vehicle
         self.health = None  # autopilot.health.Health, attached by the vehicle
+        self.sim_checks = None  # the simulator's own arming checks (a callable → reasons), if any
         self.nav_lost = False  # flying without a horizontal position estimate (a failsafe set it)
+        self.height_lost = False  # ... and without a height estimate
 
     # ---- state for telemetry -------------------------------------------------------
     @property
@@ -137,6 +141,8 @@ class Commander:
                 fails.append(f"outside the geofence ({why})")
         if self.health is not None:
             fails.extend(self.health.prearm_failures())
+        if self.sim_checks is not None:
+            fails.extend(self.sim_checks())
         return fails
 
     # ---- commands -----------------------------------------------------------------
@@ -199,6 +205,14 @@ class Commander:
         self._enter(Mode.LAND if land else Mode.ALTCTL)
 
     def _fly_without_position(self, mode: Mode, x) -> None:
+        if self.height_lost:
+            p = self.params
+            hover, low = float(p["MPC_THR_HOVER"]), float(p["MPC_MANTHR_MIN"])
+            thr = (DESCEND_THRUST * hover - low) / (hover - low) - 1.0  # Stabilized's throttle curve
+            self.attitude = TiltSticks(
+                FixedSticks(throttle=thr), p, x, self.core.dt, lambda: self.landed, self.core.vehicle, stabilized=True
+            )
+            return
         if mode is Mode.ALTCTL and self.manual_control_valid():
             sticks = self.sticks  # a pilot flies it
         else:
@@ -208,8 +222,14 @@ class Commander:
             sticks, self.params, x, self.core.dt, lambda: self.landed, self.core.vehicle, stabilized=False
         )
 
+    def lose_height(self) -> None:
+        """No height estimate either: descend level on a fixed thrust below hover (PX4's
+        Descend without altitude), in Land."""
+        self.nav_lost = self.height_lost = True
+        self._enter(Mode.LAND)
+
     def regain_position(self) -> None:
-        self.nav_lost = False
+        self.nav_lost = self.height_lost = False
 
     def takeoff(self, alt: float | None = None):
         alt = float(self.params["MIS_TAKEOFF_ALT"]) if alt is None or not math.isfinite(alt) else float(alt)
@@ -495,9 +515,21 @@ class Commander:
         x = self.core.est
         speed = math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
         wants_down = not self._wants_up() or not self.core.motors_on
-        on_ground = x[2] < LANDED_Z and speed < LANDED_SPEED and wants_down
+        # On the ground: low, or (PX4's land detector; the height estimate may be a few dm off)
+        # pressing down on it: asked to descend, not moving, thrust well below hover.
+        veh, core = self.core.vehicle, self.core
+        if self.attitude is None:
+            asked_down = core.ref[5] < -0.05
+        elif core.aref[A_THRUST] >= 0.0:  # thrust given (Stabilized, Descend): below hover
+            asked_down = core.aref[A_THRUST] < veh.mass * veh.gravity
+        else:
+            asked_down = core.aref[A_VZ] < -0.05
+        low_thrust = core.u[0] < LANDED_THRUST * veh.mass * veh.gravity
+        pressing = core.motors_on and asked_down and low_thrust and abs(x[5]) < 0.1
+        on_ground = (x[2] < LANDED_Z or pressing) and speed < LANDED_SPEED and wants_down
         if self.landed:
-            if x[2] > 2 * LANDED_Z:
+            # Off the ground when asked up and rising (the height alone may be a few dm off).
+            if x[2] > 2 * LANDED_Z and (self._wants_up() or x[5] > LANDED_SPEED):
                 self.landed = False
                 self._took_off = True
         elif on_ground:

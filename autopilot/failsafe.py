@@ -203,7 +203,7 @@ class Failsafes:
         if not c.armed:
             h.clear_motor_failures()
             self.motors_reported = [False] * 4
-            c.nav_lost = False
+            c.nav_lost = c.height_lost = False
         if not h.uses_ekf:
             return
         if not h.present("gps") or not h.ok("gps"):
@@ -215,7 +215,11 @@ class Failsafes:
         elif self.gps_lost:
             self.gps_lost = False
             c.notify("info", "GPS regained")
-        if h.position_valid():
+        if flying and not h.height_valid() and not c.height_lost:
+            self._event(CRITICAL, "Failsafe: height estimate lost: descend")
+            c.lose_height()
+            return
+        if h.position_valid() and h.height_valid():
             if c.nav_lost:
                 c.regain_position()
                 c.notify("info", "Position estimate regained")

@@ -13,8 +13,6 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from sim_bridge.boundary import (
     GPS_FIX_3D,
     S_ACC,
@@ -52,11 +50,20 @@ PLAUSIBLE_ACC = 15.5 * 9.80665  # m/s²
 PLAUSIBLE_GYR = math.radians(1900.0)  # rad/s
 PLAUSIBLE_MAG = (10.0, 100.0)  # µT: the field's magnitude anywhere on Earth is 22–67 µT
 PLAUSIBLE_P = (30000.0, 110000.0)  # Pa
+BAD_HOLD = 1.0  # s an implausible sample keeps its sensor unhealthy (a faulty one flickers)
 # A rotor is failing when it turns below this share of its command for MOTOR_FAIL_T.
 MOTOR_FAIL_SHARE = 0.5
 MOTOR_FAIL_T = 0.3  # s
 MOTOR_MIN_CMD = 100.0  # rad/s: below this command a rotor is not judged
 ARM_EPH = 3.0  # m: the estimate's horizontal accuracy needed to arm (PX4's COM_ARM_EKF_POS-like)
+
+
+_NONE4 = [None] * 4
+
+
+def _inside(x, y, z, limit) -> bool:
+    """Finite and within ±limit on every axis (NaN compares false)."""
+    return abs(x) < limit and abs(y) < limit and abs(z) < limit
 
 
 class Health:
@@ -65,7 +72,7 @@ class Health:
     def __init__(self, core) -> None:
         self.core = core
         self.last = dict.fromkeys(TIMEOUT, -math.inf)  # time of the last sample of each sensor
-        self.bad = dict.fromkeys(TIMEOUT, False)  # the last sample was implausible
+        self.bad_until = dict.fromkeys(TIMEOUT, -math.inf)  # implausible samples count this long
         self.gps_fix = 0
         self.gps_nsats = 0
         self.gps_eph = math.inf
@@ -76,26 +83,32 @@ class Health:
     def update(self) -> None:
         c = self.core
         s, t = c.sens, c.t
-        for name, new, first, n in (("accel", S_ACC_NEW, S_ACC, 3), ("gyro", S_GYR_NEW, S_GYR, 3)):
-            if s[new]:
-                self.last[name] = t
-                v = s[first : first + n]
-                limit = PLAUSIBLE_ACC if name == "accel" else PLAUSIBLE_GYR
-                self.bad[name] = not (np.all(np.isfinite(v)) and np.all(np.abs(v) < limit))
+        if s[S_ACC_NEW]:
+            self.last["accel"] = t
+            if not _inside(s[S_ACC], s[S_ACC + 1], s[S_ACC + 2], PLAUSIBLE_ACC):
+                self.bad_until["accel"] = t + BAD_HOLD
+        if s[S_GYR_NEW]:
+            self.last["gyro"] = t
+            if not _inside(s[S_GYR], s[S_GYR + 1], s[S_GYR + 2], PLAUSIBLE_GYR):
+                self.bad_until["gyro"] = t + BAD_HOLD
         if s[S_MAG_NEW]:
             self.last["mag"] = t
             m = math.sqrt(float(s[S_MAG] ** 2 + s[S_MAG + 1] ** 2 + s[S_MAG + 2] ** 2))
-            self.bad["mag"] = not (PLAUSIBLE_MAG[0] <= m <= PLAUSIBLE_MAG[1])
+            if not PLAUSIBLE_MAG[0] <= m <= PLAUSIBLE_MAG[1]:
+                self.bad_until["mag"] = t + BAD_HOLD
         if s[S_BARO_NEW]:
             self.last["baro"] = t
-            self.bad["baro"] = not (PLAUSIBLE_P[0] <= float(s[S_BARO_P]) <= PLAUSIBLE_P[1])
+            if not PLAUSIBLE_P[0] <= float(s[S_BARO_P]) <= PLAUSIBLE_P[1]:
+                self.bad_until["baro"] = t + BAD_HOLD
         if s[S_GPS_NEW]:
             self.last["gps"] = t
             self.gps_fix = int(s[S_GPS_FIX])
             self.gps_nsats = int(s[S_GPS_NSATS])
             self.gps_eph = float(s[S_GPS_EPH])
-            self.bad["gps"] = self.gps_fix < GPS_FIX_3D
-        self._motors(t)
+            if self.gps_fix < GPS_FIX_3D:
+                self.bad_until["gps"] = t + BAD_HOLD
+        if c.motors_on or self.motor_low_since != _NONE4:
+            self._motors(t)
 
     def _motors(self, t: float) -> None:
         c = self.core
@@ -120,7 +133,7 @@ class Health:
 
     def ok(self, name: str) -> bool:
         """Delivering, and what it delivers is plausible."""
-        return self.present(name) and not self.bad[name]
+        return self.present(name) and self.core.t >= self.bad_until[name]
 
     @property
     def uses_ekf(self) -> bool:

@@ -322,8 +322,8 @@ TABLE: tuple[Param, ...] = (
     _e(
         "EKF_HGT_REF",
         0,
-        "EKF height reference (PX4's EKF2_HGT_REF): 0 = barometer (GPS height unused; the height "
-        "drifts as the barometer does), 1 = GPS (GPS height fused, the barometer's bias estimated).",
+        "EKF height reference (PX4's EKF2_HGT_REF): 0 = barometer (GPS height only while the barometer "
+        "is silent; the height drifts as the barometer does), 1 = GPS (fused; the barometer's bias estimated).",
         "ekf",
         ((0, "barometer"), (1, "GPS")),
     ),
@@ -331,7 +331,7 @@ TABLE: tuple[Param, ...] = (
     _f("EKF_GYR_NOISE", "rad/s/√Hz", 1e-6, 0.1, 4.9e-5, "EKF: gyroscope white-noise density.", "ekf"),
     _f("EKF_ACC_B_NOISE", "m/s³/√Hz", 0.0, 0.1, 1.0e-4, "EKF: accelerometer bias random walk.", "ekf"),
     _f("EKF_GYR_B_NOISE", "rad/s²/√Hz", 0.0, 0.01, 2.0e-5, "EKF: gyroscope bias random walk.", "ekf"),
-    _f("EKF_BARO_B_NOISE", "m/√s", 0.0, 10.0, 0.05, "EKF: barometer height bias random walk.", "ekf"),
+    _f("EKF_BARO_B_NOISE", "m/√s", 0.0, 10.0, 0.01, "EKF: barometer bias random walk (height drift).", "ekf"),
     _f("EKF_GPS_P_NOISE", "m", 0.01, 50.0, 0.5, "EKF: GPS horizontal position noise (1σ).", "ekf"),
     _f("EKF_GPS_Z_NOISE", "m", 0.01, 50.0, 0.8, "EKF: GPS height noise (1σ).", "ekf"),
     _f("EKF_GPS_V_NOISE", "m/s", 0.01, 10.0, 0.05, "EKF: GPS velocity noise (1σ).", "ekf"),

@@ -17,6 +17,8 @@ import time
 
 import numpy as np
 
+from sim_bridge.figures import WORLDS
+
 from . import params as P
 from .geo import Home
 from .mavlink.links import UdpLink, parse_hostport, profile_for_port
@@ -210,6 +212,10 @@ def make_vehicle(args, sysid: int, index: int, count: int, home: Home):
         msg = store.reject(str(exc))
         log.warning(msg)
         vehicle = Vehicle(store, Home(home.lat, home.lon, home.alt), sysid)
+    if args.world is not None:  # as a PARAM_SET of SIM_WORLD: the world's figures and EKF_TYPE
+        why = vehicle.set_param("SIM_WORLD", WORLDS.index(args.world))
+        if why:
+            raise SystemExit(f"--world {args.world}: {why}")
     vehicle.core.warm_up()
     server = MavlinkServer(vehicle, links)
     if args.signing_key:
@@ -220,9 +226,11 @@ def make_vehicle(args, sysid: int, index: int, count: int, home: Home):
     for link in links:
         log.info("sysid %d: link %s (%s profile) on local port %d", sysid, link.name, link.profile, link.local_port)
     log.info(
-        "vehicle sysid %d, controller %s, speed-up %g, parameters %s",
+        "vehicle sysid %d, controller %s, world %s, estimator %s, speed-up %g, parameters %s",
         sysid,
         vehicle.core.controller_name,
+        WORLDS[int(vehicle.params["SIM_WORLD"])],
+        "EKF" if int(vehicle.params["EKF_TYPE"]) else "truth",
         vehicle.speedup,
         store.path,
     )

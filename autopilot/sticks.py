@@ -210,7 +210,7 @@ class TiltSticks(AttitudeSource, _StickShaping):
 
     def fill(self, t, aref, x):
         p = self.params
-        self.set_command(t, x, horizontal=False)
+        _, _, thr_curved, _ = self.set_command(t, x, horizontal=False)
         raw_pitch, raw_roll, raw_thr, _ = self.sticks.raw(t, float(p["COM_RC_LOSS_T"]))
         self.shaper.step(x, self.dt, self._out)
         tilt = math.radians(float(p["MPC_MAN_TILT_MAX"]))
@@ -234,4 +234,6 @@ class TiltSticks(AttitudeSource, _StickShaping):
             self.thrust_norm = float("nan")
             aref[A_THRUST] = -1.0
             aref[A_Z], aref[A_VZ] = self._out[2], self._out[5]
+            if self.landed() and thr_curved <= TAKEOFF_THROTTLE:  # on the ground, stick low: stay down
+                aref[A_VZ] = min(aref[A_VZ], 0.0)
         aref[9] = 0

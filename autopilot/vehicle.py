@@ -49,6 +49,8 @@ class Vehicle:
         self.failures_injected: dict[str, int] = {}
         self.health = Health(self.core)
         self.commander.health = self.health
+        self.commander.sim_checks = self.stability_check
+        self._stability: tuple | None = None
         self.core.sense()  # the first sensor frame and estimate, at time 0
         self.health.update()
 
@@ -159,6 +161,32 @@ class Vehicle:
         self.commander.home = self.home.home_local()
         if self.missions is not None:
             self.missions.reload()
+
+    # ---- the simulator's own check: does the selected law survive this world's actuator? ------
+    def stability_check(self) -> list[str]:
+        """The linearised loop of the selected LQR/LQI with this world's actuator delay and motor
+        lag (:func:`autopilot.analysis.lq_spectral_radius_actuated`): arming is refused if it
+        is unstable. A simulator's check, not a flight stack's: only it knows both sides."""
+        from .analysis import lq_spectral_radius_actuated
+        from .controllers import LQIController, LQRController
+
+        ctl = self.core.controller
+        delay, tau = float(self.params["SIM_ACT_DELAY"]), float(self.params["SIM_MOT_TAU"])
+        if not isinstance(ctl, (LQRController, LQIController)) or (delay <= 0.0 and tau <= 0.0):
+            return []
+        key = (id(ctl), delay, tau)
+        if self._stability is None or self._stability[0] != key:
+            n_int = 4 if isinstance(ctl, LQIController) else 0
+            rho = lq_spectral_radius_actuated(ctl.a, ctl.b, ctl.k, self.core.dt, n_int, delay, tau)
+            self._stability = (key, rho)
+        rho = self._stability[1]
+        if rho < 1.0:
+            return []
+        name = self.core.controller_name.upper()
+        return [
+            f"{name} unstable with this actuator (delay {1000 * delay:g} ms, lag {1000 * tau:g} ms, "
+            f"spectral radius {rho:.3f}): raise {name}_R_U2..U4 or change CTL_TYPE"
+        ]
 
     # ---- failure injection ------------------------------------------------------------------
     def inject_failure(self, unit: int, ftype: int, instance: int = 0) -> tuple[bool, str]:

@@ -113,9 +113,11 @@ def plant_step(x, omega_sq, fext, vp, dt):
     return plant_step_in(x, omega_sq, 0, fext[0], fext[1], fext[2], vp, dt, work, 0)
 
 
-# Work area: k1..k4, the intermediate state, U1..U4, then at CONTACT what ground contact
-# took away in the last step: velocity vx, vy, vz (m/s), roll and pitch (rad). An IMU sees
-# that as an impulse; without it an estimator would never learn the vehicle had landed.
+# Work area: k1..k4, the intermediate state, U1..U4, then at CONTACT what ground contact did
+# in the last step: the velocity it took away (vx, vy, vz after the RK4 step, m/s) and the
+# roll and pitch it levelled (their values at the step's start, rad: with the rates zeroed,
+# the net turn of the step). An IMU sees both; without them an estimator would never learn
+# the vehicle had landed.
 N_WORK = 5 * 12 + 4 + 5
 CONTACT = 5 * 12 + 4
 
@@ -161,7 +163,7 @@ def plant_step_in(x, om, oa, f0, f1, f2, vp, dt, work, wa):
         if lift <= 0.0:
             # Resting on the ground: the gear holds it level and still (yaw angle kept).
             work[c], work[c + 1] = work[tmp + VX], work[tmp + VY]
-            work[c + 3], work[c + 4] = work[tmp + PHI], work[tmp + THETA]
+            work[c + 3], work[c + 4] = x[PHI], x[THETA]  # at the step's start: the net turn
             for i in (VX, VY, VZ, PHI, THETA, P, Q, R):
                 work[tmp + i] = 0.0
     for i in range(12):

@@ -116,11 +116,11 @@ FAIL_OK, FAIL_OFF, FAIL_STUCK, FAIL_GARBAGE, FAIL_WRONG, FAIL_SLOW, FAIL_DELAYED
 SLOW_DIVIDER = 10  # a slow sensor delivers one sample in this many
 DELAYED_EXTRA = 0.2  # s of extra latency of a delayed sensor
 INTERMITTENT_DROP = 0.5  # share of a sensor's samples an intermittent fault drops
+ACC_RANGE = 16.0 * 9.80665  # m/s²: the accelerometer's full scale (±16 g), where it clips
+GYR_RANGE = math.radians(2000.0)  # rad/s: the gyroscope's (±2000 °/s)
 # What a "wrong" sensor adds: plausible, persistent and wrong.
 WRONG_ACC = 1.5  # m/s² on body x
 WRONG_GYRO = 0.05  # rad/s on body z (a 2.9°/s drift)
-ACC_RANGE = 16.0 * 9.80665  # m/s²: the accelerometer's full scale (±16 g), where it clips
-GYR_RANGE = math.radians(2000.0)  # rad/s: the gyroscope's (±2000 °/s)
 WRONG_BARO = -600.0  # Pa (reads about 50 m high)
 WRONG_GPS = 30.0  # m east
 # Ranges garbage is drawn from (a sensor's full scale, or any fix).
@@ -246,11 +246,11 @@ def _imu(x, wc, ws, rng, vp, dt, sens):
         _clip(fy + ws[W_ACC_BIAS + 1] + na[1], ACC_RANGE),
         _clip(fz + ws[W_ACC_BIAS + 2] + na[2], ACC_RANGE),
     )
-    gx = x[P] - ws[c + 3] / dt  # levelled by the gear: roll and pitch rates of that step
-    gy = x[P + 1] - ws[c + 4] / dt
+    # The gear levels the vehicle within one step (the plant's ground model): the gyro reports
+    # that turn unclipped, or a tumble on the ground would leave the attitude estimate wrong.
     gyr = (
-        _clip(gx + ws[W_GYR_BIAS] + ng[0], GYR_RANGE),
-        _clip(gy + ws[W_GYR_BIAS + 1] + ng[1], GYR_RANGE),
+        _clip(x[P] + ws[W_GYR_BIAS] + ng[0], GYR_RANGE) - ws[c + 3] / dt,
+        _clip(x[P + 1] + ws[W_GYR_BIAS + 1] + ng[1], GYR_RANGE) - ws[c + 4] / dt,
         _clip(x[P + 2] + ws[W_GYR_BIAS + 2] + ng[2], GYR_RANGE),
     )
     _walk3(ws, W_ACC_BIAS, rng, R_ACC, wc[C_ACC_RW], dt)

@@ -58,6 +58,7 @@ from .layout import (
     E_ALIGN_N,
     E_BA,
     E_BARO_H,
+    E_BARO_RX_T,
     E_BARO_SEEN,
     E_BARO_T,
     E_BG,
@@ -70,6 +71,7 @@ from .layout import (
     E_FAULTS,
     E_FLAGS,
     E_GOOD,
+    E_GPS_HGT_T,
     E_GPS_OK_T,
     E_GPS_REJ_T,
     E_GPS_RX_T,
@@ -77,6 +79,7 @@ from .layout import (
     E_GYR_T,
     E_HGT_RATIO,
     E_HOLD_P,
+    E_HOLD_T,
     E_MAG_LAST,
     E_MAG_RATIO,
     E_MAG_SEEN,
@@ -150,6 +153,8 @@ TILT_SD_MAX = 0.1  # rad: attitude flagged valid below this 1σ tilt
 ACC_CLIP = 0.95 * 16.0 * 9.80665  # m/s²: near the ±16 g full scale, a sample is clipping
 CLIP_EXCESS = 10.0 * 9.80665  # m/s²: how much a clipping accelerometer may miss (1σ)
 COV_MAX = 1e8
+MAG_RESET_T = 1.0  # s of rejected magnetometer samples before the attitude is opened up
+SD_ATT_RESET = 0.5  # rad: the attitude 1σ it is opened up to
 N_SCRATCH = N_ERR * N_ERR + 6 * N_ERR + 18
 # Initial standard deviations.
 SD_TILT0, SD_YAW0 = 0.02, 0.1  # rad
@@ -256,6 +261,8 @@ def _predict(est, ec, acc, gyr, dt, r, s, scratch, col):
         cov[(I_V + i) * N_ERR + I_V + i] += qa
         cov[(I_BG + i) * N_ERR + I_BG + i] += qbg
         cov[(I_BA + i) * N_ERR + I_BA + i] += qba
+    # The barometer's drift: observed against GPS height with EKF_HGT_REF 1; with the barometer
+    # as reference it is not observed, and its growing variance is the height's uncertainty.
     cov[I_BH * N_ERR + I_BH] += ec[EC_BARO_B_NOISE] ** 2 * dt
 
 
@@ -401,6 +408,12 @@ def _fuse_mag(est, ec, sens, dt, rows, dx, pht, r):
     if ratio <= 1.0:
         _inject(est, dx)
         est[E_MAG_T] = est[E_T]
+    elif est[E_T] - est[E_MAG_T] > MAG_RESET_T:
+        # Rejected for too long: the attitude is what is wrong (after a tumble, say), not the
+        # field. Widen its uncertainty so the next samples correct it (PX4 resets its yaw).
+        _set_block(cov, I_TH, SD_ATT_RESET)
+        est[E_MAG_T] = est[E_T]
+        est[E_RESETS] += 1.0
 
 
 @jit
@@ -478,6 +491,12 @@ def _fuse_gps(est, ec, sens, dt, rows, dx, pht):
         return
     if sens[S_GPS_FIX] < GPS_FIX_3D:
         return
+    if t - est[E_AID_T] > ec[EC_NOAID_TOUT]:
+        if good and t - est[E_GPS_OK_T] >= GPS_CHECK_T:  # GPS back after the position was lost
+            _start_nav(est, ec, sens)
+            est[E_AID_T] = t
+            est[E_RESETS] += 1.0
+        return
     o = _past(est, ec[EC_GPS_DELAY], dt)
     cov = est[E_COV : E_COV + N_ERR * N_ERR]
     gate = ec[EC_GPS_GATE]
@@ -496,10 +515,13 @@ def _fuse_gps(est, ec, sens, dt, rows, dx, pht):
         innovs[i] = sens[S_GPS_POS + i] - est[o + i]
     r_pos = _fuse_group(cov, rows, innovs, [rp, rp, rp], 2, gate, dx, pht)
     r_hgt = 0.0
-    if ec[EC_HGT_REF] == HGT_REF_GPS:
+    # GPS height: the reference (EKF_HGT_REF 1), or the fallback while the barometer is silent.
+    if ec[EC_HGT_REF] == HGT_REF_GPS or t - est[E_BARO_RX_T] > AID_RECENT:
         _axis_row(rows[0], I_P + 2, 1.0)
         innovs[0] = sens[S_GPS_POS + 2] - est[o + 2]
         r_hgt = _fuse_group(cov, rows, innovs, [ec[EC_GPS_Z_NOISE] ** 2, 1.0, 1.0], 1, gate, dx, pht)
+        if r_hgt <= 1.0:
+            est[E_GPS_HGT_T] = t
     _inject(est, dx)
     est[E_VEL_RATIO] = r_vel
     est[E_POS_RATIO] = r_pos
@@ -575,7 +597,10 @@ def _align(est, ec):
         est[E_HOLD_P + i] = est[E_P + i]
         est[E_BG + i] = 0.0
         est[E_BA + i] = 0.0
-    _reset_cov(est[E_COV : E_COV + N_ERR * N_ERR])
+    cov = est[E_COV : E_COV + N_ERR * N_ERR]
+    _reset_cov(cov)
+    # The bias is one barometer sample's reading at the start: as uncertain as that sample.
+    cov[I_BH * N_ERR + I_BH] = max(SD_BH0, ec[EC_BARO_NOISE]) ** 2
     est[E_MODE] = MODE_ATTITUDE
     est[E_FAKE_T] = est[E_T]
 
@@ -615,6 +640,7 @@ def ekf_step(sens, ec, est, xhat, dt, scratch):
     if sens[S_BARO_NEW] != 0.0:
         est[E_BARO_H] = baro_altitude(sens[S_BARO_P]) - ec[EC_ORIGIN_ALT]
         est[E_BARO_SEEN] = 1.0
+        est[E_BARO_RX_T] = t
     acc_fresh = t - est[E_ACC_T] <= SENSOR_TIMEOUT
     gyr_fresh = t - est[E_GYR_T] <= SENSOR_TIMEOUT
     n2 = N_ERR * N_ERR
@@ -647,6 +673,16 @@ def ekf_step(sens, ec, est, xhat, dt, scratch):
             _fuse_baro(est, ec, sens, dt, rows, dx, pht)
         if sens[S_GPS_NEW] != 0.0:
             _fuse_gps(est, ec, sens, dt, rows, dx, pht)
+        if est[E_MODE] == MODE_NAV and t - est[E_AID_T] > ec[EC_NOAID_TOUT]:
+            # Dead-reckoning past its limit: hold the position where it ended (PX4's fake
+            # position fusion), so velocity and tilt stay bounded until GPS returns.
+            if est[E_HOLD_T] < est[E_AID_T]:
+                est[E_HOLD_T] = t
+                for i in range(2):
+                    est[E_HOLD_P + i] = est[E_P + i]
+            if t - est[E_FAKE_T] >= FAKE_PERIOD:
+                _fuse_fake(est, ec, rows, dx, pht)
+                est[E_FAKE_T] = t
         if est[E_MODE] == MODE_ATTITUDE and t - est[E_FAKE_T] >= FAKE_PERIOD:
             _fuse_fake(est, ec, rows, dx, pht)
             est[E_FAKE_T] = t
@@ -673,15 +709,16 @@ def _output(est, ec, xhat, acc_fresh, gyr_fresh):
         tilt_var = est[E_COV] + est[E_COV + N_ERR + 1]
         if gyr_fresh and tilt_var < TILT_SD_MAX**2:
             flags |= F_ATTITUDE
-        if mode == MODE_ATTITUDE:
+        since_aid = t - est[E_AID_T]
+        navigating = mode == MODE_NAV and since_aid <= ec[EC_NOAID_TOUT]
+        if not navigating:
             flags |= F_CONST_POS_MODE
-        elif acc_fresh and flags & F_ATTITUDE:
-            since_aid = t - est[E_AID_T]
-            if since_aid <= ec[EC_NOAID_TOUT]:
+        if acc_fresh and flags & F_ATTITUDE:
+            if navigating:
                 flags |= F_VELOCITY_HORIZ | F_POS_HORIZ_REL | F_POS_HORIZ_ABS
-            if since_aid <= AID_RECENT:
-                flags |= F_PRED_POS_HORIZ_REL | F_PRED_POS_HORIZ_ABS
-            if since_aid <= ec[EC_NOAID_TOUT] or t - est[E_BARO_T] <= AID_RECENT:
+                if since_aid <= AID_RECENT:
+                    flags |= F_PRED_POS_HORIZ_REL | F_PRED_POS_HORIZ_ABS
+            if t - max(est[E_BARO_T], est[E_GPS_HGT_T]) <= AID_RECENT:  # a height fused lately
                 flags |= F_VELOCITY_VERT | F_POS_VERT_ABS
         if est[E_GPS_REJ_T] >= 0.0:
             flags |= F_GPS_GLITCH
