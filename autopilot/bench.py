@@ -41,10 +41,11 @@ def run_cell(
     dt: float = DEFAULT_DT,
     world: str = "paper",
     figures: dict | None = None,
+    options: dict | None = None,
 ) -> Cell:
     sc = make_scenario(scenario) if isinstance(scenario, str) else scenario
     vehicle = vehicle or VehicleParams()
-    ctl = make_controller(controller, vehicle)
+    ctl = make_controller(controller, vehicle, **(options or {}))
     t0 = time.perf_counter()
     res = simulate(
         sc.trajectory, ctl, vehicle, sc.disturbance, duration=sc.duration, dt=dt, world=world, figures=figures
@@ -66,13 +67,28 @@ def run_all(scenarios=None, controllers=None, vehicle=None, dt=DEFAULT_DT, progr
     return cells
 
 
-def run_seeds(seeds: int, world: str = "typical", scenarios=None, controllers=None, progress=None) -> list[dict]:
+# Beside the paper's three in a world with an actuator: the LQI with its torque weights raised
+# from the paper's 0.1 to 1 (LQI_R_U2..U4), which keeps it stable there (docs/analysis.txt).
+RETUNED = {"lqi-R1": ("lqi", {"r": (0.1, 1.0, 1.0, 1.0)})}
+
+
+def run_seeds(
+    seeds: int, world: str = "typical", scenarios=None, controllers=None, progress=None, figures: dict | None = None
+) -> list[dict]:
     """Every cell in ``world`` once per seed (SIM_SEED 1..seeds): each metric's mean and std
-    over the seeds, and how many seeds flew the whole scenario."""
+    over the seeds, and how many seeds flew the whole scenario. Outside the paper world the
+    re-weighted LQI (``RETUNED``) is flown too."""
     rows = []
+    names = list(controllers or CONTROLLERS)
+    if controllers is None and world != "paper":
+        names += list(RETUNED)
     for s in list(scenarios or SCENARIOS):
-        for c in list(controllers or CONTROLLERS):
-            cells = [run_cell(s, c, world=world, figures={"SIM_SEED": k}) for k in range(1, seeds + 1)]
+        for c in names:
+            base, options = RETUNED.get(c, (c, None))
+            cells = [
+                run_cell(s, base, world=world, figures={**(figures or {}), "SIM_SEED": k}, options=options)
+                for k in range(1, seeds + 1)
+            ]
             ok = [cell for cell in cells if cell.metrics["ok"]]
             row = {"scenario": s, "controller": c, "seeds": seeds, "flew": len(ok)}
             for key, pick in _SEED_METRICS.items():
@@ -196,8 +212,10 @@ def speed(repeats: int = 5, scenario: str = "helix", world: str = "paper") -> di
     sc = make_scenario(scenario)
     vehicle = VehicleParams()
     out = {}
-    for name in CONTROLLERS:
-        ctl = make_controller(name, vehicle)
+    names = list(CONTROLLERS) if world == "paper" else ["pd", "lqr", *RETUNED]  # the paper's LQI diverges there
+    for name in names:
+        base, options = RETUNED.get(name, (name, None))
+        ctl = make_controller(base, vehicle, **(options or {}))
         simulate(sc.trajectory, ctl, vehicle, sc.disturbance, duration=1.0, world=world, preroll=0.1)  # compile
         best = np.inf
         for _ in range(repeats):

@@ -47,6 +47,7 @@ from .estimator.layout import (
 TIMEOUT = {"gyro": 0.1, "accel": 0.1, "mag": 0.5, "baro": 0.5, "gps": 1.0}
 # What a plausible sample stays within (a garbage or stuck-at-rail sensor does not).
 PLAUSIBLE_ACC = 15.5 * 9.80665  # m/s²
+ACC_FULL_SCALE = 0.999 * 16.0 * 9.80665  # m/s²: the IMU's ±16 g range, where samples clip
 PLAUSIBLE_GYR = math.radians(1900.0)  # rad/s
 PLAUSIBLE_MAG = (10.0, 100.0)  # µT: the field's magnitude anywhere on Earth is 22–67 µT
 PLAUSIBLE_P = (30000.0, 110000.0)  # Pa
@@ -74,6 +75,7 @@ class Health:
         self.last = dict.fromkeys(TIMEOUT, -math.inf)  # time of the last sample of each sensor
         self.bad_until = dict.fromkeys(TIMEOUT, -math.inf)  # implausible samples count this long
         self.gps_fix = 0
+        self.accel_clipping = 0  # samples at the accelerometer's full scale (VIBRATION.clipping_0)
         self.gps_nsats = 0
         self.gps_eph = math.inf
         self.motor_low_since = [None] * 4
@@ -87,6 +89,8 @@ class Health:
             self.last["accel"] = t
             if not _inside(s[S_ACC], s[S_ACC + 1], s[S_ACC + 2], PLAUSIBLE_ACC):
                 self.bad_until["accel"] = t + BAD_HOLD
+            if not _inside(s[S_ACC], s[S_ACC + 1], s[S_ACC + 2], ACC_FULL_SCALE):
+                self.accel_clipping += 1
         if s[S_GYR_NEW]:
             self.last["gyro"] = t
             if not _inside(s[S_GYR], s[S_GYR + 1], s[S_GYR + 2], PLAUSIBLE_GYR):

@@ -37,3 +37,21 @@ def test_readme_names_the_interface_parameters():
     readme = (ROOT / "README.md").read_text(encoding="utf-8")
     for name in ("CTL_TYPE", "SIM_WIND_N", "SIM_WIND_E", "SIM_WIND_D", "SIM_SPEEDUP"):
         assert name in readme
+
+
+def test_the_world_imports_nothing_from_the_flight_stack():
+    """sim_bridge/ is the simulated world: no module of it may import autopilot (nor name it in
+    an import inside a function)."""
+    import ast
+
+    for path in sorted((ROOT / "sim_bridge").glob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        for node in ast.walk(tree):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            assert not any(n == "autopilot" or n.startswith("autopilot.") for n in names), (
+                f"{path.name} imports {names}"
+            )

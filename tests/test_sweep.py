@@ -137,6 +137,15 @@ BAD = [
         "study.metrics",
         "corner",
     ),
+    ("[study]\nscenario = 'helix'\nworld = 'mars'\n", 3, "study.world", "unknown world 'mars'"),
+    (
+        "[study]\nscenario = 'helix'\n[vary]\nactuator_delay = { min = 0, max = 0.5 }\n",
+        4,
+        "vary.actuator_delay",
+        "≤ 0.1",
+    ),
+    ("[study]\nscenario = 'helix'\n[vary]\nmotor_tau = -0.01\n", 4, "vary.motor_tau", "≥ 0"),
+    ("[study]\nscenario = 'helix'\n[vary]\nturbulence = [1, 99]\n", 4, "vary.turbulence", "≤ 30"),
 ]
 
 
@@ -419,6 +428,25 @@ def test_example_study_in_docs_is_valid():
     st = load_study(ROOT / "docs" / "studies" / "wind_mass.toml")
     assert st.controllers == ("pd", "lqr", "lqi") and st.varied == ["wind_force", "wind_direction", "mass_scale"]
     assert st.n_flights == 3000
+
+
+def test_typical_world_study_varies_the_world(tmp_path):
+    """A study in the typical world: the world quantities default to its figures, reach the
+    flights, and a condition's seed makes its flights repeatable."""
+    st = load_study(ROOT / "docs" / "studies" / "delay_noise.toml")
+    assert st.world == "typical" and st.defaults["motor_tau"] == 0.03 and st.n_flights == 144
+    text = (
+        "[study]\nscenario = 'helix'\nworld = 'typical'\nduration = 10\n"
+        "[vary]\ncontroller = ['pd', 'lqr']\nactuator_delay = [0.0, 0.03]\n"
+    )
+    study = load_study(write(tmp_path, text))
+    rows = run_study(study, LocalEngine(1))
+    again = run_study(study, LocalEngine(1))
+    assert same_rows(rows, again)
+    by = {(r["controller"], r["actuator_delay"]): r for r in rows}
+    assert by[("pd", 0.0)]["ok"] and by[("lqr", 0.0)]["ok"]
+    assert not by[("lqr", 0.03)]["ok"]  # 30 ms: far past LQR's delay margin (docs/analysis.txt)
+    assert by[("pd", 0.0)]["mean_error"] != by[("pd", 0.03)]["mean_error"]
 
 
 def test_check_prints_the_plan_and_flies_nothing(tmp_path, capsys):

@@ -74,6 +74,7 @@ from .layout import (
     E_GPS_HGT_T,
     E_GPS_OK_T,
     E_GPS_REJ_T,
+    E_GPS_RX_OK_T,
     E_GPS_RX_T,
     E_GYR,
     E_GYR_T,
@@ -477,6 +478,8 @@ def _fuse_gps(est, ec, sens, dt, rows, dx, pht):
     t = est[E_T]
     est[E_GPS_RX_T] = t
     good = _gps_good(ec, sens)
+    if sens[S_GPS_FIX] < GPS_FIX_3D:
+        est[E_GPS_RX_OK_T] = t  # (re)starts the fix's count
     if good:
         if est[E_GPS_OK_T] < 0.0:
             est[E_GPS_OK_T] = t
@@ -492,7 +495,9 @@ def _fuse_gps(est, ec, sens, dt, rows, dx, pht):
     if sens[S_GPS_FIX] < GPS_FIX_3D:
         return
     if t - est[E_AID_T] > ec[EC_NOAID_TOUT]:
-        if good and t - est[E_GPS_OK_T] >= GPS_CHECK_T:  # GPS back after the position was lost
+        # GPS back after the position was lost: the fix suffices in flight (the quality checks,
+        # EKF_REQ_*, are for starting to navigate); one solution past its delay, then reset.
+        if t - est[E_GPS_RX_OK_T] >= GPS_CHECK_T:
             _start_nav(est, ec, sens)
             est[E_AID_T] = t
             est[E_RESETS] += 1.0
@@ -534,7 +539,7 @@ def _fuse_gps(est, ec, sens, dt, rows, dx, pht):
     else:
         if est[E_GPS_REJ_T] < 0.0:
             est[E_GPS_REJ_T] = t
-        if t - est[E_GPS_REJ_T] > ec[EC_NOAID_TOUT] and good:
+        if t - est[E_GPS_REJ_T] > ec[EC_NOAID_TOUT]:
             _start_nav(est, ec, sens)  # rejected for too long: trust the GPS again
             est[E_RESETS] += 1.0
             est[E_GPS_REJ_T] = -1.0

@@ -20,6 +20,7 @@ import numpy as np
 
 from autopilot.loop import REASONS, RUN_OK
 from sim_bridge.vehicle import VehicleParams
+from sim_bridge.world import preset
 
 from ..controllers import make_controller
 from ..controllers.lqi import DEFAULT_QI, DEFAULT_R_LQI
@@ -27,7 +28,7 @@ from ..controllers.lqr import DEFAULT_Q, DEFAULT_R
 from ..metrics import track_metrics
 from ..scenarios import make_scenario
 from .metrics import METRICS
-from .quantities import QUANTITIES
+from .quantities import NOISE_FIGURES, QUANTITIES, WORLD_FIGURES
 
 NAMES = tuple(QUANTITIES)
 DESIGN = ("q_pos_scale", "q_vel_scale", "q_att_scale", "q_rate_scale", "qi_scale", "r_scale", "max_tilt")
@@ -67,6 +68,16 @@ def plant(v: dict) -> VehicleParams:
     )
 
 
+def world_figures(base: dict, v: dict, condition: int) -> dict:
+    """The flight's world figures: the study world's with the world quantities applied, seeded
+    by its condition (every controller meets the same noise and gusts in one condition)."""
+    out = {WORLD_FIGURES[q]: float(v[q]) for q in WORLD_FIGURES}
+    for name in NOISE_FIGURES:
+        out[name] = float(base[name]) * float(v["noise_scale"])
+    out["SIM_SEED"] = int(condition) + 1
+    return out
+
+
 def wind_vector(v: dict) -> np.ndarray:
     """The force (N, paper frame) from magnitude, direction (from +x toward +y) and elevation."""
     f, az, el = v["wind_force"], math.radians(v["wind_direction"]), math.radians(v["wind_elevation"])
@@ -82,7 +93,9 @@ def fly_chunk(spec: dict, flights: list) -> list[dict]:
 
     sc, path, tree = _scenario(spec["scenario"])
     traj, dt, duration = sc.trajectory, spec["dt"], spec["duration"]
-    rows, ctls, plants, x0s, winds, windows, flying = [], [], [], [], [], [], []
+    rows, ctls, plants, x0s, winds, windows, flying, figures = [], [], [], [], [], [], [], []
+    world = spec.get("world", "paper")
+    base = preset(world)
     for flight, cond, ctl_name, values in flights:
         v = dict(zip(NAMES, values, strict=True))
         row = {"flight": flight, "condition": cond, "controller": ctl_name, **v}
@@ -101,14 +114,16 @@ def fly_chunk(spec: dict, flights: list) -> list[dict]:
         x0s.append(x0)
         winds.append(wind_vector(v))
         windows.append((v["wind_start"], v["wind_end"]))
+        figures.append(world_figures(base, v, cond))
         flying.append(row)
     if flying:
         threads = numba.get_num_threads()
         numba.set_num_threads(1)  # the engines parallelise across chunks, one core each
         try:
             t, pos, status, done = simulate_batch(
-                traj, ctls, plants, np.array(x0s), duration, dt, np.array(winds), np.array(windows)
-            )
+                traj, ctls, plants, np.array(x0s), duration, dt, np.array(winds), np.array(windows),
+                world=world, figures=figures,
+            )  # fmt: skip
         finally:
             numba.set_num_threads(threads)  # leave the caller's setting as it was
         p_ref = traj.sample(t)[:, 0:3]

@@ -16,6 +16,21 @@ GROUP_PLANT = "plant (the controllers keep their nominal design)"
 GROUP_START = "initial state"
 GROUP_WEIGHTS = "controller weights (LQR and LQI; PD flights ignore them)"
 GROUP_DESIGN = "controller design (all three)"
+GROUP_WORLD = "the simulated world (defaults: the study's world, docs/world.md)"
+# Figures the noise scale multiplies: every sensor noise, walk and turn-on bias.
+NOISE_FIGURES = (
+    "SIM_ACC_NOISE", "SIM_ACC_RW", "SIM_ACC_B0", "SIM_GYR_NOISE", "SIM_GYR_RW", "SIM_GYR_B0",
+    "SIM_BARO_NOISE", "SIM_BARO_RW", "SIM_MAG_NOISE", "SIM_MAG_RW",
+    "SIM_GPS_P_NOISE", "SIM_GPS_Z_NOISE", "SIM_GPS_V_NOISE", "SIM_GPS_RW",
+)  # fmt: skip
+# Quantity → the world figure it sets.
+WORLD_FIGURES = {
+    "motor_tau": "SIM_MOT_TAU",
+    "actuator_delay": "SIM_ACT_DELAY",
+    "turbulence": "SIM_WIND_TURB",
+    "mean_wind": "SIM_WIND_SPD",
+    "mean_wind_dir": "SIM_WIND_DIR",
+}
 
 
 @dataclass(frozen=True)
@@ -155,6 +170,22 @@ QUANTITIES = {
             **_SCALE,
         ),
         _q("r_scale", "", default="1", description="multiplies R", group=GROUP_WEIGHTS, **_SCALE),
+        _q(
+            "noise_scale",
+            "",
+            0,
+            100,
+            "1",
+            "multiplies every sensor noise, walk and turn-on bias of the world (0 in the paper world)",
+            GROUP_WORLD,
+        ),
+        _q("motor_tau", "s", 0, 0.5, "the world's (0 paper, 0.03 typical)", "rotor time constant", GROUP_WORLD),
+        _q(
+            "actuator_delay", "s", 0, 0.1, "the world's (0 paper, 0.002 typical)", "command-to-rotor delay", GROUP_WORLD
+        ),
+        _q("turbulence", "m/s", 0, 30, "0", "Dryden turbulence, W20 (acts through drag)", GROUP_WORLD),
+        _q("mean_wind", "m/s", 0, 30, "0", "mean wind speed (acts through drag: none in the paper world)", GROUP_WORLD),
+        _q("mean_wind_dir", "deg", 0, 360, "0", "direction the mean wind blows from (0 north, 90 east)", GROUP_WORLD),
         _q(
             "max_tilt",
             "deg",

@@ -34,11 +34,14 @@ from pathlib import Path
 
 import numpy as np
 
+from sim_bridge.figures import WORLDS
+from sim_bridge.world import preset
+
 from ..controllers import CONTROLLERS
 from ..params import BY_NAME
 from ..scenarios import SCENARIOS, make_scenario
 from .metrics import METRICS, NEEDS_CORNERS, NEEDS_WIND
-from .quantities import QUANTITIES
+from .quantities import QUANTITIES, WORLD_FIGURES
 from .sourcemap import line_of, toml_lines, yaml_lines
 
 SAMPLINGS = ("grid", "random", "latin")
@@ -51,6 +54,7 @@ STUDY_KEYS = {
     "name": (str, "the study's name (default: the file's name)"),
     "description": (str, "free text"),
     "scenario": (str, "the scenario flown: " + ", ".join(SCENARIOS)),
+    "world": (str, "the simulated world: paper (default: ideal, truth) or typical (sensors, EKF, motor lag)"),
     "duration": (float, "s, flight length (default: the scenario's)"),
     "dt": (float, "s, simulation step (default 0.005, the paper's)"),
     "sampling": (str, "grid (every combination), random (uniform, from the seed) or latin (Latin hypercube)"),
@@ -120,6 +124,7 @@ class Study:
     axes: list  # the [vary] entries in the file's order (controller excluded)
     defaults: dict = field(default_factory=dict)  # every quantity's value when not varied
     description: str = ""
+    world: str = "paper"
 
     @property
     def varied(self) -> list[str]:
@@ -186,6 +191,7 @@ class Study:
             "dt": self.dt,
             "metrics": list(self.metrics),
             "failure_error": self.failure_error,
+            "world": self.world,
         }
 
     def describe(self) -> dict:
@@ -378,8 +384,13 @@ def check_study(data, lines: dict, source: str, text: str = "") -> Study:
     axes = [_axis(ck, str(name), spec, sampling) for name, spec in vary.items() if name != "controller"]
     by_name = {a.name: a for a in axes}
 
+    world = st.get("world", "paper").lower()
+    if world not in WORLDS:
+        ck.fail(("study", "world"), f"unknown world {st['world']!r}; known: {', '.join(WORLDS)}")
     defaults = {name: 0.0 for name in QUANTITIES}
     defaults.update({n: 1.0 for n in QUANTITIES if n.endswith("_scale")})
+    figures = preset(world)
+    defaults.update({q: float(figures[f]) for q, f in WORLD_FIGURES.items()})
     defaults["wind_end"] = duration  # (with a scenario's window: that window, within the flight)
     defaults["max_tilt"] = math.degrees(float(BY_NAME["CTL_MAX_TILT"].default))  # the vehicle's CTL_MAX_TILT
     if sc.wind_window is not None:
@@ -477,6 +488,7 @@ def check_study(data, lines: dict, source: str, text: str = "") -> Study:
         controllers=controllers,
         axes=axes,
         defaults=defaults,
+        world=world,
         description=st.get("description", ""),
     )
     if study.n_flights > MAX_FLIGHTS:

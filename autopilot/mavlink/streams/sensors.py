@@ -83,13 +83,14 @@ class ScaledPressure(Stream):
 class Vibration(Stream):
     """Vibration levels (m/s², high-frequency RMS of the accelerometer) and clipping counts.
     The rigid-body world has no source of vibration (its sensor noise is white, below a
-    vibration meter's band of interest) and its specific force stays below 2.1 g, far inside
-    the accelerometer's range: both are zero, as a perfect airframe would read."""
+    vibration meter's band of interest): the levels are zero. Clipping counts the samples at
+    the accelerometer's ±16 g since start (a hard touch-down or a crash)."""
 
     name, msg_id, rates = "VIBRATION", M.MAVLINK_MSG_ID_VIBRATION, (0.1, 0.5)
 
     def build(self, v):
-        return M.MAVLink_vibration_message(v.time_usec, 0.0, 0.0, 0.0, 0, 0, 0)
+        clips = min(v.health.accel_clipping, 0xFFFFFFFF)
+        return M.MAVLink_vibration_message(v.time_usec, 0.0, 0.0, 0.0, clips, 0, 0)
 
 
 class GpsRawInt(Stream):
