@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sim_bridge.state import PHI, PSI, THETA, VZ, Z
 from sim_bridge.vehicle import VehicleParams
 
 from .controllers.attitude import (
@@ -86,7 +87,7 @@ class OffboardAttitude(AttitudeSource):
         self.vehicle = vehicle
         self.horizon = horizon
         self.sp: AttitudeSetpoint | None = None
-        self.hold = (float(x[6]), float(x[7]), float(x[8]))
+        self.hold = (float(x[PHI]), float(x[THETA]), float(x[PSI]))
         self.thrust_norm = hover
 
     def update(self, sp: AttitudeSetpoint) -> None:
@@ -110,7 +111,7 @@ class OffboardAttitude(AttitudeSource):
                 aref[A_PHI], aref[A_THETA] = sp.euler[0], sp.euler[1]
                 aref[A_PSI] = _wrap(sp.euler[2] + r * tau)
         aref[A_THRUST] = thrust_newtons(self.thrust_norm, self.hover, self.vehicle)
-        aref[A_Z], aref[A_VZ] = x[2], x[5]
+        aref[A_Z], aref[A_VZ] = x[Z], x[VZ]
         aref[9] = flags
 
 

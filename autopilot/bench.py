@@ -315,9 +315,10 @@ def batch_speed(
     all_threads = numba.config.NUMBA_NUM_THREADS
     for th in threads:
         numba.set_num_threads(th or all_threads)
-        for name in CONTROLLERS:
+        for name in list(CONTROLLERS) if world == "paper" else ["pd", "lqr", *RETUNED]:
+            base, options = RETUNED.get(name, (name, None))
             for n in sizes:
-                ctls = [make_controller(name) for _ in range(n)]
+                ctls = [make_controller(base, **(options or {})) for _ in range(n)]
                 vehicles = [VehicleParams()] * n
                 x0s = np.tile(x0, (n, 1))
                 simulate_batch(traj, ctls[:1], vehicles[:1], x0s[:1], 0.05, world=world, preroll=0.0)  # compile

@@ -15,6 +15,8 @@ from __future__ import annotations
 import math
 from enum import Enum
 
+from sim_bridge.state import PSI, R_RATE, VX, VY, VZ, X, Y, Z
+
 from . import shaping
 from .attitude import AttitudeSetpoint, AttitudeSource, OffboardAttitude
 from .battery import Battery
@@ -99,7 +101,7 @@ class Commander:
 
     def position(self):
         x = self.core.est
-        return float(x[0]), float(x[1]), float(x[2])
+        return float(x[X]), float(x[Y]), float(x[Z])
 
     @property
     def landed_state(self) -> str:
@@ -404,9 +406,9 @@ class Commander:
     def _after_braking(self, make) -> Motion:
         """``make(t)``, the motion of an automatic move; if the vehicle is moving, braking first."""
         x = self.core.est
-        if self.landed or math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2) < MOVING:
+        if self.landed or math.sqrt(x[VX] ** 2 + x[VY] ** 2 + x[VZ] ** 2) < MOVING:
             return make(self.t)
-        return Then(BrakeHold(x, float(x[8]), self.limits, self.core.dt), make)
+        return Then(BrakeHold(x, float(x[PSI]), self.limits, self.core.dt), make)
 
     def _start_offboard(self) -> None:
         """The offboard source for the kind of setpoint that came last, from where the vehicle is."""
@@ -421,7 +423,7 @@ class Commander:
         if self.landed or self.attitude is not None:
             ref[0:3] = self.position()
             ref[3:9] = [0.0] * 6
-            ref[9], ref[10] = float(x[8]), 0.0
+            ref[9], ref[10] = float(x[PSI]), 0.0
         self.follower = OffboardMotion(ref, x, self.limits, self.core.dt, horizon=horizon)
         if self.setpoint is not None:
             self.follower.update(self.setpoint)
@@ -435,7 +437,7 @@ class Commander:
         return float(r[0]), float(r[1]), float(r[2])
 
     def _ref_yaw(self) -> float:
-        return float(self.core.est[8]) if self.landed else float(self.core.ref[9])
+        return float(self.core.est[PSI]) if self.landed else float(self.core.ref[9])
 
     def _enter(self, mode: Mode, keep_takeoff: bool = False, hold_at=None) -> None:
         prev = self.mode
@@ -450,9 +452,9 @@ class Commander:
             if hold_at is not None:
                 self.motion = Hold(hold_at, self._ref_yaw(), t, yaw_rate=self._yaw_rate())
             elif self.landed:
-                self.motion = Hold(self.position(), float(x[8]), t, yaw_rate=self._yaw_rate())
+                self.motion = Hold(self.position(), float(x[PSI]), t, yaw_rate=self._yaw_rate())
             else:  # brake within the shaping limits, then hold where it stopped
-                self.motion = BrakeHold(x, float(x[8]), self.limits, self.core.dt)
+                self.motion = BrakeHold(x, float(x[PSI]), self.limits, self.core.dt)
         elif mode is Mode.POSCTL:
             self.motion = PositionSticks(self.sticks, self.params, x, self.core.dt, lambda: self.landed)
         elif mode in ATTITUDE_MODES:
@@ -513,7 +515,7 @@ class Commander:
 
     def _update_landed(self) -> None:
         x = self.core.est
-        speed = math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
+        speed = math.sqrt(x[VX] ** 2 + x[VY] ** 2 + x[VZ] ** 2)
         wants_down = not self._wants_up() or not self.core.motors_on
         # On the ground: low, or (PX4's land detector; the height estimate may be a few dm off)
         # pressing down on it: asked to descend, not moving, thrust well below hover.
@@ -525,11 +527,11 @@ class Commander:
         else:
             asked_down = core.aref[A_VZ] < -0.05
         low_thrust = core.u[0] < LANDED_THRUST * veh.mass * veh.gravity
-        pressing = core.motors_on and asked_down and low_thrust and abs(x[5]) < 0.1
-        on_ground = (x[2] < LANDED_Z or pressing) and speed < LANDED_SPEED and wants_down
+        pressing = core.motors_on and asked_down and low_thrust and abs(x[VZ]) < 0.1
+        on_ground = (x[Z] < LANDED_Z or pressing) and speed < LANDED_SPEED and wants_down
         if self.landed:
             # Off the ground when asked up and rising (the height alone may be a few dm off).
-            if x[2] > 2 * LANDED_Z and (self._wants_up() or x[5] > LANDED_SPEED):
+            if x[Z] > 2 * LANDED_Z and (self._wants_up() or x[VZ] > LANDED_SPEED):
                 self.landed = False
                 self._took_off = True
         elif on_ground:
@@ -568,7 +570,7 @@ class Commander:
             # The position reference follows the vehicle (telemetry, landing detection).
             core.ref[0:6] = core.est[0:6]
             core.ref[6:9] = 0.0
-            core.ref[9], core.ref[10] = core.est[8], core.est[11]
+            core.ref[9], core.ref[10] = core.est[PSI], core.est[R_RATE]
             core.set_level(ATTITUDE)
         else:
             self.motion.fill(t, core.ref, core.est)

@@ -11,6 +11,8 @@ from __future__ import annotations
 
 import math
 
+from sim_bridge.state import PHI, THETA, VX, VY, VZ
+
 from .commander import CRITICAL, WARNING, Mode
 
 ACT_OFF, ACT_HOLD, ACT_RETURN, ACT_LAND = 0, 1, 2, 3
@@ -240,8 +242,8 @@ class Failsafes:
 
     def _envelope(self) -> None:
         x = self.c.core.est
-        tilt = math.degrees(max(abs(x[6]), abs(x[7])))
-        speed = math.sqrt(x[3] ** 2 + x[4] ** 2 + x[5] ** 2)
+        tilt = math.degrees(max(abs(x[PHI]), abs(x[THETA])))
+        speed = math.sqrt(x[VX] ** 2 + x[VY] ** 2 + x[VZ] ** 2)
         why = ""
         # Short texts: one STATUSTEXT holds 50 characters.
         if tilt > float(self.params["FD_FAIL_TILT"]):

@@ -46,6 +46,7 @@ import math
 import numpy as np
 
 from sim_bridge.jit import jit
+from sim_bridge.state import PSI
 
 from .mathutil import wrap_pi
 
@@ -113,7 +114,7 @@ def shaper_reset(st, x):
         st[S_V + i] = x[3 + i]
         st[S_A + i] = 0.0
         st[S_MODE + i] = -1.0
-    st[S_YAW] = x[8]
+    st[S_YAW] = x[PSI]
     st[S_YAW_RATE] = 0.0
     st[S_LOCKED] = 0.0
     st[S_YAW_LOCKED] = 0.0
@@ -285,11 +286,11 @@ def _yaw_step(st, cmd, lim, x, dt):
         st[S_YAW] = cmd[C_YAW]  # at the commanded heading and at rest: exactly there
         st[S_YAW_RATE] = 0.0
     if mode == YAW_RATE:  # leash: the yaw reference stays near the heading
-        off = wrap_pi(st[S_YAW] - x[8])
+        off = wrap_pi(st[S_YAW] - x[PSI])
         if off > YAW_LEASH:
-            st[S_YAW] = wrap_pi(x[8] + YAW_LEASH)
+            st[S_YAW] = wrap_pi(x[PSI] + YAW_LEASH)
         elif off < -YAW_LEASH:
-            st[S_YAW] = wrap_pi(x[8] - YAW_LEASH)
+            st[S_YAW] = wrap_pi(x[PSI] - YAW_LEASH)
 
 
 def limits_from_params(p) -> np.ndarray:

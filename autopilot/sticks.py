@@ -25,6 +25,8 @@ import math
 
 import numpy as np
 
+from sim_bridge.state import PSI, VX, VY, VZ, X, Y, Z
+
 from . import shaping as S
 from .attitude import AttitudeSource, thrust_newtons
 from .controllers.attitude import A_P, A_PHI, A_PSI, A_Q, A_R, A_THETA, A_THRUST, A_VZ, A_Z
@@ -121,7 +123,7 @@ class _StickShaping:
         self.lock_z: float | None = None
         self.lock_yaw: float | None = None
         if landed():
-            self.lock_xy, self.lock_z, self.lock_yaw = (float(x[0]), float(x[1])), float(x[2]), float(x[8])
+            self.lock_xy, self.lock_z, self.lock_yaw = (float(x[X]), float(x[Y])), float(x[Z]), float(x[PSI])
 
     def read(self, t):
         return self.sticks.read(t, float(self.params["COM_RC_LOSS_T"]), float(self.params["MAN_DEADZONE"]))
@@ -141,15 +143,15 @@ class _StickShaping:
             if (pitch or roll) and not on_ground:
                 self.lock_xy = None
                 vm = float(p["MPC_VEL_MANUAL"])
-                cps, sps = math.cos(x[8]), math.sin(x[8])
+                cps, sps = math.cos(x[PSI]), math.sin(x[PSI])
                 # forward = (cos ψ, sin ψ); right = (sin ψ, −cos ψ) in x east / y north
                 c[S.C_V] = vm * (pitch * cps + roll * sps)
                 c[S.C_V + 1] = vm * (pitch * sps - roll * cps)
                 c[S.C_MODE], c[S.C_MODE + 1] = S.AXIS_VELOCITY, S.AXIS_VELOCITY
             else:
                 if self.lock_xy is None and math.hypot(st[S.S_V], st[S.S_V + 1]) < STOPPED:
-                    if math.hypot(x[3], x[4]) < STOPPED:  # braked, and the vehicle has stopped too
-                        self.lock_xy = (float(x[0]), float(x[1]))
+                    if math.hypot(x[VX], x[VY]) < STOPPED:  # braked, and the vehicle has stopped too
+                        self.lock_xy = (float(x[X]), float(x[Y]))
                 if self.lock_xy is None:
                     c[S.C_MODE], c[S.C_MODE + 1] = S.AXIS_VELOCITY, S.AXIS_VELOCITY
                 else:
@@ -164,9 +166,9 @@ class _StickShaping:
             c[S.C_MODE + 2] = S.AXIS_VELOCITY
         else:
             if on_ground:
-                self.lock_z = float(x[2])
-            elif self.lock_z is None and abs(st[S.S_V + 2]) < STOPPED and abs(x[5]) < STOPPED:
-                self.lock_z = float(x[2])
+                self.lock_z = float(x[Z])
+            elif self.lock_z is None and abs(st[S.S_V + 2]) < STOPPED and abs(x[VZ]) < STOPPED:
+                self.lock_z = float(x[Z])
             if self.lock_z is None:
                 c[S.C_MODE + 2] = S.AXIS_VELOCITY
             else:
@@ -178,7 +180,7 @@ class _StickShaping:
             c[S.C_YAW_RATE] = -yaw * math.radians(float(p["MPC_MAN_Y_MAX"]))
         else:
             if on_ground:
-                self.lock_yaw = float(x[8])
+                self.lock_yaw = float(x[PSI])
             elif self.lock_yaw is None and abs(st[S.S_YAW_RATE]) < YAW_STOPPED:
                 self.lock_yaw = float(st[S.S_YAW])
             if self.lock_yaw is None:

@@ -12,3 +12,5 @@ VEL = slice(3, 6)
 ATT = slice(6, 9)
 RATES = slice(9, 12)
 NAMES = ("x", "y", "z", "vx", "vy", "vz", "phi", "theta", "psi", "p", "q", "r")
+# The body rates under names that do not collide with P, Q, R matrices in the laws' modules.
+P_RATE, Q_RATE, R_RATE = P, Q, R

@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 
 from sim_bridge.jit import jit
+from sim_bridge.state import P_RATE, PHI, PSI, Q_RATE, R_RATE, THETA, VZ, Z
 
 from ..mathutil import wrap_pi
 from .base import KIND_LQI, KIND_PD
@@ -40,18 +41,18 @@ F_RATES, F_YAW_RATE = 1, 2
 @jit
 def pd_attitude(x, aref, gains, st, dt, u_out):
     flags = int(aref[A_FLAGS])
-    attitude_pd(x[6], x[7], x[8], aref[A_PHI], aref[A_THETA], aref[A_PSI], gains, st, dt, u_out)
+    attitude_pd(x[PHI], x[THETA], x[PSI], aref[A_PHI], aref[A_THETA], aref[A_PSI], gains, st, dt, u_out)
     if flags & F_RATES:
-        u_out[1] = gains[G_KD_ATT] * (aref[A_P] - x[9])
-        u_out[2] = gains[G_KD_ATT] * (aref[A_Q] - x[10])
+        u_out[1] = gains[G_KD_ATT] * (aref[A_P] - x[P_RATE])
+        u_out[2] = gains[G_KD_ATT] * (aref[A_Q] - x[Q_RATE])
     if flags & F_YAW_RATE:
-        u_out[3] = gains[G_KD_YAW] * (aref[A_R] - x[11])
+        u_out[3] = gains[G_KD_YAW] * (aref[A_R] - x[R_RATE])
     if aref[A_THRUST] >= 0.0:
         u_out[0] = aref[A_THRUST]
     else:
         m, g = gains[G_MASS], gains[G_G]
-        fz = gains[G_KP_Z] * (aref[A_Z] - x[2]) + gains[G_KD_Z] * (aref[A_VZ] - x[5])
-        cc = max(math.cos(x[6]) * math.cos(x[7]), 0.2)
+        fz = gains[G_KP_Z] * (aref[A_Z] - x[Z]) + gains[G_KD_Z] * (aref[A_VZ] - x[VZ])
+        cc = max(math.cos(x[PHI]) * math.cos(x[THETA]), 0.2)
         u_out[0] = max(0.0, (m * g + fz) / cc)
 
 
@@ -59,12 +60,12 @@ def pd_attitude(x, aref, gains, st, dt, u_out):
 def lq_attitude(kind, x, aref, gains, st, dt, u_out):
     flags = int(aref[A_FLAGS])
     e = [
-        x[6] - aref[A_PHI],
-        x[7] - aref[A_THETA],
-        wrap_pi(x[8] - aref[A_PSI]),
-        x[9] - aref[A_P],
-        x[10] - aref[A_Q],
-        x[11] - aref[A_R],
+        x[PHI] - aref[A_PHI],
+        x[THETA] - aref[A_THETA],
+        wrap_pi(x[PSI] - aref[A_PSI]),
+        x[P_RATE] - aref[A_P],
+        x[Q_RATE] - aref[A_Q],
+        x[R_RATE] - aref[A_R],
     ]
     if flags & F_RATES:
         e[0] = 0.0
@@ -79,10 +80,10 @@ def lq_attitude(kind, x, aref, gains, st, dt, u_out):
     if aref[A_THRUST] >= 0.0:
         u_out[0] = aref[A_THRUST]
     else:
-        u1 = gains[G_MG] - gains[G_K + 2] * (x[2] - aref[A_Z]) - gains[G_K + 5] * (x[5] - aref[A_VZ])
+        u1 = gains[G_MG] - gains[G_K + 2] * (x[Z] - aref[A_Z]) - gains[G_K + 5] * (x[VZ] - aref[A_VZ])
         if kind == KIND_LQI:
             u1 -= gains[G_KI + 2] * st[S_XI + 2]
-        cc = max(math.cos(x[6]) * math.cos(x[7]), 0.2)
+        cc = max(math.cos(x[PHI]) * math.cos(x[THETA]), 0.2)
         u_out[0] = max(0.0, u1 / cc)
 
 

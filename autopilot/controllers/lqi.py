@@ -31,6 +31,7 @@ import control as ct
 import numpy as np
 
 from sim_bridge.jit import jit
+from sim_bridge.state import PSI, X, Y, Z
 
 from ..linear_model import augmented_model
 from ..mathutil import clamp, wrap_pi
@@ -80,7 +81,7 @@ def lqi_law(x, ref, gains, st, dt, u_out):
     e = np.empty(12)
     state_error(x, ref, gains, e)
     outer_terms(gains, e, u_out)
-    c, s = math.cos(x[8]), math.sin(x[8])
+    c, s = math.cos(x[PSI]), math.sin(x[PSI])
     xi_h0 = c * st[S_XI] + s * st[S_XI + 1]
     xi_h1 = -s * st[S_XI] + c * st[S_XI + 1]
     for i in range(4):
@@ -98,10 +99,10 @@ def lqi_law(x, ref, gains, st, dt, u_out):
         u_out[0] = 0.0
         st[S_FLOOR] = 1.0
     # ẋ_i = r − C x, in the inertial frame; applied by lqi_commit once the allocation is known.
-    st[S_PEND] = dt * (ref[0] - x[0])
-    st[S_PEND + 1] = dt * (ref[1] - x[1])
-    st[S_PEND + 2] = dt * (ref[2] - x[2])
-    st[S_PEND + 3] = dt * wrap_pi(ref[9] - x[8])
+    st[S_PEND] = dt * (ref[0] - x[X])
+    st[S_PEND + 1] = dt * (ref[1] - x[Y])
+    st[S_PEND + 2] = dt * (ref[2] - x[Z])
+    st[S_PEND + 3] = dt * wrap_pi(ref[9] - x[PSI])
     st[S_COS], st[S_SIN] = c, s
     st[S_SIDE], st[S_SIDE + 1] = side2, side3
 
@@ -206,7 +207,7 @@ class LQIController(Controller):
         u0 = np.empty(4)
         control(self.kind, np.ascontiguousarray(x, float), np.ascontiguousarray(ref, float), self.gains, probe, 0.0, u0)
         xi_h = np.linalg.lstsq(self.k_i, u0 - np.asarray(u_target, float), rcond=None)[0]
-        c, s = math.cos(x[8]), math.sin(x[8])
+        c, s = math.cos(x[PSI]), math.sin(x[PSI])
         xi = np.array([c * xi_h[0] - s * xi_h[1], s * xi_h[0] + c * xi_h[1], xi_h[2], xi_h[3]])
         lim = self.gains[G_ILIM : G_ILIM + 4]
         self.state[:] = 0.0

@@ -25,6 +25,7 @@ import control as ct
 import numpy as np
 
 from sim_bridge.jit import jit
+from sim_bridge.state import P_RATE, PHI, PSI, Q_RATE, R_RATE, THETA, VX, VY, VZ, X, Y, Z
 
 from ..linear_model import hover_model
 from ..mathutil import clamp, wrap_pi
@@ -56,28 +57,28 @@ def state_error(x, ref, gains, e):
     With ``accel_ff`` the reference attitude is the tilt that produces the reference
     acceleration (small angle), as it would be at the reference's equilibrium.
     """
-    psi = x[8]
+    psi = x[PSI]
     c, s = math.cos(psi), math.sin(psi)
-    dx, dy = x[0] - ref[0], x[1] - ref[1]
-    dvx, dvy = x[3] - ref[3], x[4] - ref[4]
+    dx, dy = x[X] - ref[0], x[Y] - ref[1]
+    dvx, dvy = x[VX] - ref[3], x[VY] - ref[4]
     e[0] = c * dx + s * dy
     e[1] = -s * dx + c * dy
-    e[2] = x[2] - ref[2]
+    e[2] = x[Z] - ref[2]
     e[3] = c * dvx + s * dvy
     e[4] = -s * dvx + c * dvy
-    e[5] = x[5] - ref[5]
+    e[5] = x[VZ] - ref[5]
     phi_r = 0.0
     theta_r = 0.0
     if gains[G_ACC_FF] != 0.0:
         g = gains[G_G]
         theta_r = (c * ref[6] + s * ref[7]) / g
         phi_r = -(-s * ref[6] + c * ref[7]) / g
-    e[6] = x[6] - phi_r
-    e[7] = x[7] - theta_r
+    e[6] = x[PHI] - phi_r
+    e[7] = x[THETA] - theta_r
     e[8] = wrap_pi(psi - ref[9])
-    e[9] = x[9]
-    e[10] = x[10]
-    e[11] = x[11] - ref[10]
+    e[9] = x[P_RATE]
+    e[10] = x[Q_RATE]
+    e[11] = x[R_RATE] - ref[10]
 
 
 @jit

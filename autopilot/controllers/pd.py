@@ -19,6 +19,7 @@ import math
 import numpy as np
 
 from sim_bridge.jit import jit
+from sim_bridge.state import PHI, PSI, THETA, VX, VY, VZ, X, Y, Z
 
 from ..mathutil import clamp, wrap_pi
 from .base import KIND_PD, Controller, default
@@ -39,25 +40,25 @@ def pd_law(x, ref, gains, st, dt, u_out):
     g = gains[G_G]
     kp, kd = gains[G_KP_XY], gains[G_KD_XY]
     # Outer loop: position PD gives a force, hence a desired acceleration.
-    ax = (kp * (ref[0] - x[0]) + kd * (ref[3] - x[3])) / m
-    ay = (kp * (ref[1] - x[1]) + kd * (ref[4] - x[4])) / m
-    fz = gains[G_KP_Z] * (ref[2] - x[2]) + gains[G_KD_Z] * (ref[5] - x[5])
+    ax = (kp * (ref[0] - x[X]) + kd * (ref[3] - x[VX])) / m
+    ay = (kp * (ref[1] - x[Y]) + kd * (ref[4] - x[VY])) / m
+    fz = gains[G_KP_Z] * (ref[2] - x[Z]) + gains[G_KD_Z] * (ref[5] - x[VZ])
     if gains[G_ACC_FF] != 0.0:
         ax += ref[6]
         ay += ref[7]
         fz += m * ref[8]
-    psi = x[8]
+    psi = x[PSI]
     cps, sps = math.cos(psi), math.sin(psi)
     tilt = gains[G_MAX_TILT]
     # Small-angle inverse of eqs 3–4 in the heading frame.
     theta_d = clamp((ax * cps + ay * sps) / g, -tilt, tilt)
     phi_d = clamp((ax * sps - ay * cps) / g, -tilt, tilt)
     st[S_PHI_D], st[S_THETA_D] = phi_d, theta_d
-    cc = math.cos(x[6]) * math.cos(x[7])
+    cc = math.cos(x[PHI]) * math.cos(x[THETA])
     if cc < 0.2:
         cc = 0.2
     u_out[0] = max(0.0, (m * g + fz) / cc)
-    attitude_pd(x[6], x[7], psi, phi_d, theta_d, ref[9], gains, st, dt, u_out)
+    attitude_pd(x[PHI], x[THETA], psi, phi_d, theta_d, ref[9], gains, st, dt, u_out)
 
 
 @jit

@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 
+from sim_bridge.state import X, Y, Z
+
 from ..commander import Mode
 from . import frames
 from .dialect import mavlink as M
@@ -196,8 +198,8 @@ class CommandService:
         v = self.vehicle
         if cmd.p[0] == 1.0:
             x = v.core.est
-            lat, lon = v.home.to_global(x[0], x[1])
-            v.set_home(lat, lon, v.home.local_z_to_amsl(x[2]))
+            lat, lon = v.home.to_global(x[X], x[Y])
+            v.set_home(lat, lon, v.home.local_z_to_amsl(x[Z]))
             return ACCEPTED
         if not (cmd.latlon_given and math.isfinite(cmd.alt)):
             raise ValueError("DO_SET_HOME needs latitude, longitude and altitude (or param1 = 1)")

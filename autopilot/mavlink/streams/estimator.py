@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import math
 
+from sim_bridge.state import P_RATE, PHI, PSI, Q_RATE, R_RATE, THETA, VX, VY, VZ, X, Y, Z
+
 from ...estimator import EKF_TRUTH
 from ...estimator.layout import (
     E_COV,
@@ -63,11 +65,11 @@ class Odometry(Stream):
     def build(self, v):
         e = v.core.estimator
         x = v.core.est
-        n, east, d = frames.enu_to_ned(x[0], x[1], x[2])
-        vn, ve, vd = frames.enu_to_ned(x[3], x[4], x[5])
-        roll, pitch, yaw = frames.attitude_to_ned(x[6], x[7], x[8])
+        n, east, d = frames.enu_to_ned(x[X], x[Y], x[Z])
+        vn, ve, vd = frames.enu_to_ned(x[VX], x[VY], x[VZ])
+        roll, pitch, yaw = frames.attitude_to_ned(x[PHI], x[THETA], x[PSI])
         q = frames.quaternion_ned(roll, pitch, yaw)
-        p, qr, r = frames.rates_to_frd(x[9], x[10], x[11])
+        p, qr, r = frames.rates_to_frd(x[P_RATE], x[Q_RATE], x[R_RATE])
         pose = [0.0] * 21
         vel = [0.0] * 21
         truth = e.ec[EC_TYPE] == EKF_TRUTH
@@ -98,17 +100,17 @@ class HilStateQuaternion(Stream):
 
     def build(self, v):
         x = v.core.truth
-        roll, pitch, yaw = frames.attitude_to_ned(x[6], x[7], x[8])
+        roll, pitch, yaw = frames.attitude_to_ned(x[PHI], x[THETA], x[PSI])
         q = frames.quaternion_ned(roll, pitch, yaw)
-        p, qr, r = frames.rates_to_frd(x[9], x[10], x[11])
-        lat, lon = v.home.to_global(x[0], x[1])
-        vn, ve, vd = frames.enu_to_ned(x[3], x[4], x[5])
+        p, qr, r = frames.rates_to_frd(x[P_RATE], x[Q_RATE], x[R_RATE])
+        lat, lon = v.home.to_global(x[X], x[Y])
+        vn, ve, vd = frames.enu_to_ned(x[VX], x[VY], x[VZ])
         ax, ay, az = frames.flu_to_frd(*v.core.world.specific_force())
         g0 = 9.80665
         air = v.core.world.airspeed()
         return M.MAVLink_hil_state_quaternion_message(
             v.time_usec, q, p, qr, r,
-            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(v.home.local_z_to_amsl(x[2]) * 1000)),
+            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(v.home.local_z_to_amsl(x[Z]) * 1000)),
             _i16(vn * 100), _i16(ve * 100), _i16(vd * 100),
             _u16(air * 100), _u16(air * 100),
             _i16(ax / g0 * 1000), _i16(ay / g0 * 1000), _i16(az / g0 * 1000),

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import math
 
+from sim_bridge.state import P_RATE, PHI, PSI, Q_RATE, R_RATE, THETA, VX, VY, VZ, X, Y, Z
+
 from .. import frames
 from ..dialect import mavlink as M
 from .base import Stream
@@ -14,8 +16,8 @@ class Attitude(Stream):
 
     def build(self, v):
         x = v.core.est
-        roll, pitch, yaw = frames.attitude_to_ned(x[6], x[7], x[8])
-        p, q, r = frames.rates_to_frd(x[9], x[10], x[11])
+        roll, pitch, yaw = frames.attitude_to_ned(x[PHI], x[THETA], x[PSI])
+        p, q, r = frames.rates_to_frd(x[P_RATE], x[Q_RATE], x[R_RATE])
         return M.MAVLink_attitude_message(v.time_boot_ms, roll, pitch, yaw, p, q, r)
 
 
@@ -24,9 +26,9 @@ class AttitudeQuaternion(Stream):
 
     def build(self, v):
         x = v.core.est
-        roll, pitch, yaw = frames.attitude_to_ned(x[6], x[7], x[8])
+        roll, pitch, yaw = frames.attitude_to_ned(x[PHI], x[THETA], x[PSI])
         w, qx, qy, qz = frames.quaternion_ned(roll, pitch, yaw)
-        p, q, r = frames.rates_to_frd(x[9], x[10], x[11])
+        p, q, r = frames.rates_to_frd(x[P_RATE], x[Q_RATE], x[R_RATE])
         return M.MAVLink_attitude_quaternion_message(v.time_boot_ms, w, qx, qy, qz, p, q, r, [0.0] * 4)
 
 
@@ -35,8 +37,8 @@ class LocalPositionNed(Stream):
 
     def build(self, v):
         x = v.core.est
-        n, e, d = frames.enu_to_ned(x[0], x[1], x[2])
-        vn, ve, vd = frames.enu_to_ned(x[3], x[4], x[5])
+        n, e, d = frames.enu_to_ned(x[X], x[Y], x[Z])
+        vn, ve, vd = frames.enu_to_ned(x[VX], x[VY], x[VZ])
         return M.MAVLink_local_position_ned_message(v.time_boot_ms, n, e, d, vn, ve, vd)
 
 
@@ -45,15 +47,15 @@ class GlobalPositionInt(Stream):
 
     def build(self, v):
         x = v.core.est
-        lat, lon = v.home.to_global(x[0], x[1])
-        vn, ve, vd = frames.enu_to_ned(x[3], x[4], x[5])
-        hdg = math.degrees(frames.yaw_enu_to_ned(x[8])) % 360.0
+        lat, lon = v.home.to_global(x[X], x[Y])
+        vn, ve, vd = frames.enu_to_ned(x[VX], x[VY], x[VZ])
+        hdg = math.degrees(frames.yaw_enu_to_ned(x[PSI])) % 360.0
         return M.MAVLink_global_position_int_message(
             v.time_boot_ms,
             int(round(lat * 1e7)),
             int(round(lon * 1e7)),
-            int(round(v.home.local_z_to_amsl(x[2]) * 1000)),
-            int(round((x[2] - v.home.home_local()[2]) * 1000)),
+            int(round(v.home.local_z_to_amsl(x[Z]) * 1000)),
+            int(round((x[Z] - v.home.home_local()[2]) * 1000)),
             int(round(vn * 100)),
             int(round(ve * 100)),
             int(round(vd * 100)),
@@ -87,7 +89,7 @@ class VfrHud(Stream):
 
     def build(self, v):
         x = v.core.est
-        gs = math.hypot(x[3], x[4])
-        hdg = int(round(math.degrees(frames.yaw_enu_to_ned(x[8])) % 360.0)) % 360
+        gs = math.hypot(x[VX], x[VY])
+        hdg = int(round(math.degrees(frames.yaw_enu_to_ned(x[PSI])) % 360.0)) % 360
         thr = int(round(100 * v.throttle))
-        return M.MAVLink_vfr_hud_message(gs, gs, hdg, thr, v.home.local_z_to_amsl(x[2]), x[5])
+        return M.MAVLink_vfr_hud_message(gs, gs, hdg, thr, v.home.local_z_to_amsl(x[Z]), x[VZ])

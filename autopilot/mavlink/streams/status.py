@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import math
 
+from sim_bridge.state import X, Y, Z
+
 from ...commander import STICK_MODES, Mode
 from .. import frames
 from ..dialect import mavlink as M
@@ -146,7 +148,7 @@ class ProjectValues(Stream):
     def messages(self, v):
         t = v.time_boot_ms
         x, r, f = v.core.truth, v.core.ref, v.core.force
-        err = math.sqrt((x[0] - r[0]) ** 2 + (x[1] - r[1]) ** 2 + (x[2] - r[2]) ** 2) if v.core.motors_on else 0.0
+        err = math.sqrt((x[X] - r[0]) ** 2 + (x[Y] - r[1]) ** 2 + (x[Z] - r[2]) ** 2) if v.core.motors_on else 0.0
         n, e, d = frames.enu_to_ned(f[0], f[1], f[2])
         return [
             M.MAVLink_named_value_float_message(t, b"CTL_TYPE", float(v.core.kind)),
