@@ -150,3 +150,34 @@ def test_baro_and_mag_loss_show_in_health_and_arming():
     assert "Barometer sensor missing" in fails and "Compass sensor missing" in fails
     h = v.health.sys_status()
     assert not h["ABSOLUTE_PRESSURE"] and not h["3D_MAG"] and h["3D_GYRO"]
+
+
+SENSOR_UNITS = {GYRO: "3D_GYRO", ACCEL: "3D_ACCEL", MAG: "3D_MAG", BARO: "ABSOLUTE_PRESSURE", GPS: "GPS"}
+
+
+@pytest.mark.parametrize("unit", list(SENSOR_UNITS), ids=["gyro", "accel", "mag", "baro", "gps"])
+def test_every_failure_type_of_every_sensor_in_flight(unit):
+    """Each FAILURE_TYPE injected into each sensor while hovering: the process carries on, the
+    estimate never reaches the laws as NaN, an 'off' sensor is reported unhealthy, and 'ok'
+    brings it back."""
+    v = typical()
+    airborne(v)
+    for ftype in range(1, 8):
+        ok, why = v.inject_failure(unit, ftype, 0)
+        assert ok, why
+
+        def finite(v):
+            assert np.all(np.isfinite(v.core.est))
+
+        run(v, 1.5, check=finite)
+        if ftype == OFF:
+            assert not v.health.sys_status()[SENSOR_UNITS[unit]]
+        assert v.inject_failure(unit, OK, 0)[0]
+        run(v, 1.5, check=finite)
+        if not v.commander.armed or v.core.truth[2] < 0.5:  # a failure that brought it down
+            break
+    assert v.core.world.failures() == {}
+    run(v, 2.0)
+    assert v.health.ok({GYRO: "gyro", ACCEL: "accel", MAG: "mag", BARO: "baro", GPS: "gps"}[unit]), (
+        "the sensor is healthy again after 'ok'"
+    )
