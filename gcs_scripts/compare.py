@@ -13,7 +13,7 @@ import json
 import sys
 import time
 
-from autopilot.bench import PAPER, run_cell
+from autopilot.bench import PAPER, run_cell, run_seeds
 
 from .flights import ensure_flying, fly_scenario
 from .link import VehicleLink, add_url_argument, run_main
@@ -22,9 +22,13 @@ SCENARIOS = ("helix", "wind", "letters")
 CONTROLLERS = ("pd", "lqr", "lqi")
 
 
-def agree(ours: float, offline: float) -> bool:
-    """The acceptance rule: within 5 % or 1 cm, whichever is larger."""
-    return abs(ours - offline) <= max(0.05 * offline, 0.01)
+def agree(ours: float, offline: float, spread: float = 0.0) -> bool:
+    """The acceptance rule: within 5 % or 1 cm, whichever is larger; in a world with noise,
+    within three standard deviations over the offline seeds if that is larger still."""
+    return abs(ours - offline) <= max(0.05 * offline, 0.01, 3.0 * spread)
+
+
+SEEDS = 5  # offline seeds behind each typical-world cell
 
 
 def main(argv=None) -> int:
@@ -36,6 +40,13 @@ def main(argv=None) -> int:
     ap.add_argument("--controller", action="append", choices=CONTROLLERS, help="only these controllers")
     ap.add_argument("--log-dir", default="logs", help="telemetry logs (default ./logs)")
     ap.add_argument("--json", metavar="FILE", help="write the table as JSON")
+    ap.add_argument(
+        "--world",
+        choices=("paper", "typical"),
+        default="paper",
+        help="set SIM_WORLD on the vehicle first (it must be on the ground); typical: measured on the world's "
+        "truth (HIL_STATE_QUATERNION), against the offline mean ± std over 5 seeds, LQI with LQI_R_U2..U4 = 1",
+    )
     args = ap.parse_args(argv)
     scenarios = args.scenario or list(SCENARIOS)
     controllers = args.controller or list(CONTROLLERS)
@@ -46,23 +57,55 @@ def main(argv=None) -> int:
     try:
         if args.speedup:
             v.set_param("SIM_SPEEDUP", float(args.speedup))
+        typical = args.world == "typical"
+        if typical:
+            # The paper's LQI is unstable with this world's actuator (docs/benchmark.md): the
+            # re-weighted one, as bench --world typical flies it.
+            for name in ("LQI_R_U2", "LQI_R_U3", "LQI_R_U4"):
+                v.set_param(name, 1.0)
+            v.set_param("SIM_WORLD", 1, is_int=True)
+            v.record_truth()
+            v.settle_tol = 0.15  # the estimate the vehicle reports moves with the sensors' noise
+            end = v.now() + 3.0  # the estimator restarts with the world: let it converge
+            while v.now() < end:
+                v.pump(0.05)
         cells = [(s, c) for s in scenarios for c in controllers]
         # The offline numbers first: computing them between flights would leave the vehicle
         # without setpoints (it would hold, as it should).
-        offline = {cell: run_cell(*cell).metrics for cell in cells}
+        if typical:
+            offline, spread = {}, {}
+            for s in scenarios:
+                for c in controllers:
+                    name = "lqi-R1" if c == "lqi" else c
+                    (row,) = run_seeds(SEEDS, "typical", [s], [name])
+                    mean, sd = row["path_mean"] or (float("nan"), float("nan"))
+                    off = {"tracking_error": {"mean": mean}, "seeds_flown": row["flew"]}
+                    if row["wind_peak"]:
+                        off["wind"] = {
+                            "peak_tracking_error": row["wind_peak"][0],
+                            "last10s_mean_tracking_error": row["wind_last10"][0],
+                        }
+                    offline[(s, c)], spread[(s, c)] = off, sd
+        else:
+            offline = {cell: run_cell(*cell).metrics for cell in cells}
+            spread = dict.fromkeys(cells, 0.0)
         ensure_flying(v, 2.0)
         n = len(cells)
         for i, (sc, ctl) in enumerate(cells, start=1):
             print(f"[{i}/{n}] {sc} / {ctl} ...", file=sys.stderr)
             m = fly_scenario(v, sc, ctl, rate=args.rate, quiet=True)
             off = offline[(sc, ctl)]
+            sd = spread[(sc, ctl)]
             rows.append(
-                {"scenario": sc, "controller": ctl, "mavlink": m, "offline": off, "paper": PAPER.get((sc, ctl))}
-            )
+                {
+                    "scenario": sc, "controller": ctl, "mavlink": m, "offline": off, "offline_std": sd,
+                    "paper": PAPER.get((sc, ctl)), "world": args.world,
+                }
+            )  # fmt: skip
             ours, ref = m["tracking_error"]["mean"], off["tracking_error"]["mean"]
             print(
                 f"      mean tracking error {ours:.4f} m over MAVLink, {ref:.4f} m offline "
-                f"({'agree' if agree(ours, ref) else 'DISAGREE'})",
+                f"({'agree' if agree(ours, ref, sd) else 'DISAGREE'})",
                 file=sys.stderr,
             )
         v.set_wind(0.0, 0.0, 0.0)
@@ -72,9 +115,13 @@ def main(argv=None) -> int:
     wall, sim = time.monotonic() - wall0, v.now() - sim0
     print(format_table(rows))
     print(f"\n{len(rows)} flights, {sim:.0f} s of vehicle time in {wall:.0f} s of wall time ({sim / wall:.1f}x).")
-    ok = all(agree(r["mavlink"]["tracking_error"]["mean"], r["offline"]["tracking_error"]["mean"]) for r in rows)
+    ok = all(
+        agree(r["mavlink"]["tracking_error"]["mean"], r["offline"]["tracking_error"]["mean"], r["offline_std"])
+        for r in rows
+    )
+    rule = "5 % or 1 cm" + (f", or 3 std over {SEEDS} offline seeds; on the world's truth" if typical else "")
     print(
-        "All cells agree with the offline benchmark (5 % or 1 cm)."
+        f"All cells agree with the offline benchmark ({rule})."
         if ok
         else "Some cells DISAGREE with the offline benchmark."
     )

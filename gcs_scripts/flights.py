@@ -46,7 +46,8 @@ def fly(v: VehicleLink, traj, duration: float | None = None, rate: float = 50.0,
 
     t0, t1 = v.stream(traj, duration, rate=rate, events=events, progress=progress)
     v.pump(0.05)
-    s = np.array([row for row in v.samples if t0 <= row[0] <= t1])
+    source = v.truth if v.origin is not None else v.samples  # the world's truth when recorded
+    s = np.array([row for row in source if t0 <= row[0] <= t1])
     if len(s) < 10:
         raise ScriptError("too little position telemetry during the flight to measure it")
     return {"t": s[:, 0] - t0, "p": s[:, 1:4], "t0": t0}

@@ -121,7 +121,10 @@ class VehicleLink:
         self.values: dict[str, float] = {}
         self.texts: list[str] = []
         self.ref = (NAN, NAN, NAN)  # what the script is flying, for the CSV
-        self.samples: list[tuple] = []  # (t, x, y, z) of every LOCAL_POSITION_NED
+        self.samples: list[tuple] = []  # (t, x, y, z) of every LOCAL_POSITION_NED (the estimate)
+        self.truth: list[tuple] = []  # (t, x, y, z) of every HIL_STATE_QUATERNION (the world's truth)
+        self.origin = None  # autopilot.geo.Home at the vehicle's local origin, once truth is asked for
+        self.settle_tol = 0.01  # m: "still at the start point" (an estimate with noise needs more)
         self.pending: dict[str, float] = {}  # parameter sets sent without waiting, not yet echoed
         try:
             self._wait_heartbeat(timeout)
@@ -214,6 +217,9 @@ class VehicleLink:
                         f"{v.get('TRK_ERR', 0.0):.4f}",
                     ]
                 )
+        elif t == "HIL_STATE_QUATERNION" and self.origin is not None:
+            east, north = self.origin.to_local(msg.lat / 1e7, msg.lon / 1e7)
+            self.truth.append((msg.time_usec / 1e6, east, north, msg.alt / 1000.0 - self.origin.origin_alt))
         elif t == "ATTITUDE":
             self.att = (msg.roll, msg.pitch, msg.yaw)
         elif t == "HEARTBEAT" and msg.type != M.MAV_TYPE_GCS:
@@ -317,6 +323,23 @@ class VehicleLink:
             raise ScriptError("the vehicle sent no HOME_POSITION")
         return h.altitude / 1000.0
 
+    def record_truth(self, rate: float = 50.0) -> None:
+        """Also record the world's true position (HIL_STATE_QUATERNION, ``rate`` Hz), to measure
+        flights in a world where the telemetry's position is an estimate. The local origin is
+        the vehicle's home at start (HOME_POSITION before any DO_SET_HOME)."""
+        from autopilot.geo import Home
+
+        self.command(M.MAV_CMD_REQUEST_MESSAGE, [M.MAVLINK_MSG_ID_HOME_POSITION], "home position request")
+        h = self.recv("HOME_POSITION", 3.0)
+        if h is None:
+            raise ScriptError("the vehicle sent no HOME_POSITION")
+        if abs(h.x) > 0.01 or abs(h.y) > 0.01:
+            raise ScriptError("home was moved from the local origin: truth positions need the origin")
+        self.origin = Home(h.latitude / 1e7, h.longitude / 1e7, h.altitude / 1000.0 + h.z)  # z: home's NED down
+        self.command(
+            M.MAV_CMD_SET_MESSAGE_INTERVAL, [M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, 1e6 / rate], "truth stream"
+        )
+
     def land(self) -> None:
         self.set_mode("land")
         self.wait_until(lambda: not self.armed, 120.0, "landing and disarm")
@@ -402,12 +425,14 @@ class VehicleLink:
         )
 
     def fly_to_start(
-        self, ref0, speed: float = 1.5, settle: float = 3.0, tol: float = 0.01, timeout: float = 90.0
+        self, ref0, speed: float = 1.5, settle: float = 3.0, tol: float | None = None, timeout: float = 90.0
     ) -> None:
         """Offboard along a straight line to the trajectory's first point (``speed`` m/s), then
-        hold there until the vehicle has been still within ``tol`` m for ``settle`` s."""
+        hold there until the vehicle has been still within ``tol`` m (default ``settle_tol``)
+        for ``settle`` s."""
         from autopilot.motion import LineMove
 
+        tol = self.settle_tol if tol is None else tol
         if self.pos is None:
             self.wait_until(lambda: self.pos is not None, 5.0, "position telemetry")
         yaw_now = frames.yaw_ned_to_enu(self.att[2])
@@ -437,7 +462,7 @@ class VehicleLink:
             if self.pos is not None and move.done(self.now()):
                 err = math.dist(self.pos, ref0[0:3])
                 speed_now = math.sqrt(sum(v * v for v in self.vel))
-                if err < tol and speed_now < 0.01:
+                if err < tol and speed_now < tol:  # (m/s: as still as it is close)
                     t_ok = t_ok or self.now()
                     if self.now() - t_ok >= settle:
                         return

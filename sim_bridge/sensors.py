@@ -219,12 +219,18 @@ def _garbage(rng, scale):
 
 @jit
 def init_biases(wc, ws, rng):
-    """Turn-on biases (SIM_*_B0, per axis) drawn once per flight of the world."""
+    """Turn-on biases (SIM_*_B0, per axis) drawn once per flight of the world, and the GPS
+    error walk drawn from its stationary spread (a receiver that has been on for a while:
+    starting it at 0 would make every flight begin with a perfect GPS)."""
     for i in range(3):
         z, _ = normal_pair(rng, R_INIT)
         ws[W_ACC_BIAS + i] = wc[C_ACC_B0] * z
         z, _ = normal_pair(rng, R_INIT)
         ws[W_GYR_BIAS + i] = wc[C_GYR_B0] * z
+    sd = wc[C_GPS_RW] * math.sqrt(0.5 * wc[C_GPS_RW_TAU]) if wc[C_GPS_RW_TAU] > 0.0 else 0.0
+    for i in range(3):
+        z, _ = normal_pair(rng, R_INIT)
+        ws[W_GPS_ERR + i] = sd * z
 
 
 # ---- the sensors ----------------------------------------------------------------------------
