@@ -1,6 +1,7 @@
 """The delay/noise study's table in docs/sweep.md, from its results: for each controller and
 R scale, per actuator delay, the flights that flew the whole helix (of the noise levels) and
-their mean tracking error. ``python docs/sweep_delay_table.py docs/sweep/delay_noise/results.parquet``."""
+their mean tracking error. ``python docs/sweep_delay_table.py docs/sweep/delay_noise/results.parquet``
+(pyarrow: the ``[sweep]`` extra, ``python3 -m pip install -e ".[sweep]"``)."""
 
 import sys
 from collections import defaultdict

@@ -78,12 +78,32 @@ def clear_outputs(prefix: str) -> None:
         Path(prefix + name).unlink(missing_ok=True)
 
 
+def extras_needed(args) -> list[tuple[str, str, str]]:
+    """What this run needs from the [sweep] extra: (module, what for, how to do without)."""
+    needs = []
+    if Path(args.study).suffix.lower() in (".yaml", ".yml"):
+        needs.append(("yaml", "a YAML study file", "a .toml study file"))
+    if (args.engine or ("dask" if args.scheduler else "local")) == "dask":
+        needs += [("dask", "--engine dask", "--engine local"), ("distributed", "--engine dask", "")]
+    out_suffix = Path(args.out).suffix.lower() if args.out else ""
+    if (out_suffix[1:] if out_suffix in (".parquet", ".csv") else args.format or "parquet") == "parquet":
+        needs.append(("pyarrow", "Parquet results", "--format csv"))
+    return needs
+
+
 def cmd_sweep(args) -> int:
     if args.list:
         print(reference_tables())
         return 0
     if not args.study:
         raise ValueError("sweep needs a study file (see --list for what it may hold, docs/sweep.md for examples)")
+    from ..extras import MissingExtra, require
+
+    try:
+        require("sweep", extras_needed(args))  # before reading the file: the one line of what to install
+    except MissingExtra as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     study = load_study(args.study)  # every check happens here, before any flight
     results_path, prefix = output_paths(args.out, study.name, args.format)
     from .engines import ENGINES

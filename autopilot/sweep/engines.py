@@ -87,10 +87,14 @@ class DaskEngine(Engine):
     name = "dask"
 
     def __init__(self, scheduler: str | None = None, workers: int | None = None, timeout: float = 10.0) -> None:
+        from ..extras import MissingExtra, need
+
         try:
-            from dask.distributed import Client, LocalCluster
-        except ImportError as exc:  # pragma: no cover - dask is a dependency
-            raise EngineError(f"--engine dask needs dask.distributed ({exc}); pip install 'dask[distributed]'") from exc
+            need("distributed", "--engine dask", "--engine local")
+        except MissingExtra as exc:  # the [sweep] extra is not installed
+            raise EngineError(str(exc)) from None
+        from dask.distributed import Client, LocalCluster
+
         self.scheduler, self.cluster, self.timeout = scheduler, None, float(timeout)
         if scheduler:
             try:

@@ -35,7 +35,9 @@ def write_results(rows: list[dict], study: Study, path: Path) -> Path:
     path = Path(path)
     cols = columns(study)
     if path.suffix.lower() == ".parquet":
-        import pyarrow as pa
+        from ..extras import need
+
+        pa = need("pyarrow", "writing Parquet", "write CSV")
         import pyarrow.parquet as pq
 
         types = {"flight": pa.int64(), "condition": pa.int64(), "controller": pa.string(), "ok": pa.bool_()}
@@ -65,8 +67,9 @@ def read_results(path) -> list[dict]:
     """Read a table written by :func:`write_results` back into rows."""
     path = Path(path)
     if path.suffix.lower() == ".parquet":
-        import pyarrow.parquet as pq
+        from ..extras import need
 
+        pq = need("pyarrow.parquet", "reading Parquet")
         table = pq.read_table(path).to_pydict()
         n = len(next(iter(table.values())))
         return [{k: table[k][i] for k in table} for i in range(n)]

@@ -259,8 +259,9 @@ def _parse(path: Path, text: str) -> tuple[dict, dict]:
             where = f"{path}:{m.group(1)}" if m else str(path)
             raise StudyError(f"{where}: TOML syntax error: {msg}") from None
     if suffix in (".yaml", ".yml"):
-        import yaml
+        from ..extras import need
 
+        yaml = need("yaml", "a YAML study file", "write it as TOML")
         try:
             data = yaml.load(text, Loader=_yaml_loader())
         except _DuplicateKey as exc:
