@@ -22,8 +22,12 @@ from .attitude import AttitudeSetpoint, AttitudeSource, OffboardAttitude
 from .battery import Battery
 from .controllers.attitude import A_THRUST, A_VZ
 from .flight import ATTITUDE, POSITION, FlightCore
-from .motion import BrakeHold, Hold, LineMove, Motion, Then
+from .follow import FollowMotion, TargetEstimator, TargetFix
+from .motion import BrakeHold, Hold, LineMove, Motion, Then, YawTurn
 from .navigator import MissionRunner, NavItem
+from .orbit import DEFAULT_SPEED as ORBIT_SPEED
+from .orbit import RADIUS_MIN, YAW_UNCHANGED, Orbit, OrbitSpec, YawSlew, check_speed, circle_point_nearest
+from .orbit import TANGENTIAL_SHARE as ORBIT_TANGENTIAL_SHARE
 from .params import ParamStore
 from .setpoints import OffboardMotion, Setpoint
 from .sticks import FixedSticks, PositionSticks, Sticks, TiltSticks
@@ -49,6 +53,8 @@ class Mode(Enum):
     MISSION = "mission"
     RTL = "return"
     LAND = "land"
+    ORBIT = "orbit"
+    FOLLOW = "follow me"
 
 
 ARMABLE_MODES = {Mode.POSCTL, Mode.ALTCTL, Mode.STABILIZED, Mode.LOITER, Mode.OFFBOARD, Mode.TAKEOFF, Mode.MISSION}
@@ -56,6 +62,21 @@ STICK_MODES = {Mode.POSCTL, Mode.ALTCTL, Mode.STABILIZED}  # need manual control
 ATTITUDE_MODES = {Mode.ALTCTL, Mode.STABILIZED}
 NO_POSITION_MODES = {Mode.ALTCTL, Mode.STABILIZED, Mode.LAND}  # what flies with no position estimate
 MODE_TITLES = {Mode.POSCTL: "Position", Mode.ALTCTL: "Altitude", Mode.STABILIZED: "Stabilized"}
+ROI_MODES = {Mode.LOITER, Mode.MISSION, Mode.ORBIT}  # where a region of interest sets the heading
+FLYING_ONLY = {Mode.ORBIT: "Orbit", Mode.FOLLOW: "Follow Me"}  # modes entered in the air only
+ROI_MIN_DISTANCE = 1.0  # m: nearer (horizontally) than this to the point of interest, the heading is kept
+FENCE_SAMPLES = 36  # points of an orbit's circle checked against the geofence
+
+
+def _keep_heading(motion: Motion, yaw: float, t: float, rate: float) -> None:
+    """Make ``motion`` keep the heading ``yaw`` (rad) from ``t`` on: after an ROI is cleared in
+    Hold the vehicle keeps facing where it faces, instead of turning back."""
+    if isinstance(motion, Then):
+        motion = motion.next if motion.next is not None else motion.first
+    if isinstance(motion, (Hold, LineMove)):
+        motion.yaw = YawTurn(yaw, yaw, t, rate)
+    elif isinstance(motion, BrakeHold):
+        motion.shaper.cmd[shaping.C_YAW] = yaw
 
 
 class Commander:
@@ -93,6 +114,10 @@ class Commander:
         self.sim_checks = None  # the simulator's own arming checks (a callable → reasons), if any
         self.nav_lost = False  # flying without a horizontal position estimate (a failsafe set it)
         self.height_lost = False  # ... and without a height estimate
+        self.roi: tuple[float, float, float] | None = None  # region of interest (m), None = none
+        self._roi_slew: YawSlew | None = None  # the heading while an ROI sets it, or hands back
+        self.target = TargetEstimator()  # Follow Me's target, from FOLLOW_TARGET fixes
+        self._follow_had_target = False
 
     # ---- state for telemetry -------------------------------------------------------
     @property
@@ -175,6 +200,7 @@ class Commander:
             return False, "in air"
         self.armed = False
         self.core.cut()
+        self.roi, self._roi_slew = None, None
         self.notify(INFO, f"Disarmed{(' (' + reason + ')') if reason else ''}")
         return True, "disarmed"
 
@@ -191,6 +217,12 @@ class Commander:
         if mode is Mode.MISSION and not self.mission:
             self.notify(WARNING, "Mission: no mission uploaded")
             return False, "no mission"
+        if mode is Mode.ORBIT and self.mode is not Mode.ORBIT:
+            self.notify(WARNING, "Orbit: switching denied, send MAV_CMD_DO_ORBIT (centre and radius)")
+            return False, "orbit needs MAV_CMD_DO_ORBIT"
+        if mode in FLYING_ONLY and (not self.armed or self.landed):
+            self.notify(WARNING, f"{FLYING_ONLY[mode]}: switching denied, not flying (take off first)")
+            return False, "not flying"
         if self.nav_lost and self.armed and mode not in NO_POSITION_MODES:
             self.notify(WARNING, f"{mode.value}: switching denied, no position estimate")
             return False, "no position estimate"
@@ -277,6 +309,140 @@ class Commander:
             return False, f"speed {speed:g} m/s out of range"
         self.cruise = float(speed)
         return True, "speed changed"
+
+    def orbit(self, radius=None, speed=None, yaw_mode=None, center=(None, None), z=None, turns=None):
+        """Orbit (MAV_CMD_DO_ORBIT). Each argument None keeps the current orbit's value (or PX4's
+        default when not orbiting: 1 m, 1 m/s, MC_ORBIT_YAW_MOD, centred on the vehicle, its
+        altitude). ``radius`` m, signed (> 0 clockwise); ``speed`` m/s (a negative one reverses);
+        ``center`` (x, y) m; ``z`` m up; ``turns`` rad to fly round (0 = until told otherwise).
+        Refused, with nothing changed, for a radius below 1 m or above MC_ORBIT_RAD_MAX, a speed
+        beyond MPC_XY_VEL_MAX or the turn MPC_ACC_HOR allows, or a circle outside the geofence."""
+        if not self.armed or self.landed:
+            return False, "not flying"
+        if self.nav_lost:
+            return False, "no position estimate"
+        p = self.params
+        cur = self.motion.spec if self.mode is Mode.ORBIT and isinstance(self.motion, Orbit) else None
+        if radius is not None:
+            rmax = float(p["MC_ORBIT_RAD_MAX"])
+            if not RADIUS_MIN <= abs(radius) <= rmax:
+                return False, f"radius {radius:g} m: must be {RADIUS_MIN:g} to {rmax:g} m (MC_ORBIT_RAD_MAX)"
+            r, clockwise = abs(float(radius)), radius > 0
+        else:
+            r, clockwise = (cur.radius, cur.clockwise) if cur else (RADIUS_MIN, True)
+        given = speed is not None
+        v = float(speed) if given else (abs(cur.speed) if cur else ORBIT_SPEED)
+        signed = v if clockwise else -v
+        vmax, acc = float(p["MPC_XY_VEL_MAX"]), float(p["MPC_ACC_HOR"])
+        why = check_speed(r, signed, vmax, acc)
+        if why and given:
+            return False, why
+        if why:  # a default or kept speed too fast for a smaller circle: slowed, as PX4 does
+            signed = math.copysign(min(vmax, 0.99 * math.sqrt(acc * r)), signed)
+        if yaw_mode is None or yaw_mode == YAW_UNCHANGED:
+            ymode = cur.yaw_mode if cur else int(p["MC_ORBIT_YAW_MOD"])
+        elif yaw_mode in (0, 1, 2, 3, 4):
+            ymode = int(yaw_mode)
+        else:
+            return False, f"yaw behaviour {yaw_mode!r}: must be 0-5 (ORBIT_YAW_BEHAVIOUR)"
+        rx, ry, rz = self._ref_pos()
+        cx, cy = center
+        if cx is None or cy is None:
+            cx, cy = (cur.cx, cur.cy) if cur else (rx, ry)
+        zz = float(z) if z is not None else (cur.z if cur else rz)
+        if zz < self.home[2] + 0.5:
+            return False, f"altitude {zz - self.home[2]:.1f} m above home: at least 0.5 m"
+        if turns is not None and turns < 0:
+            return False, f"orbits {turns:g} rad: must be 0 (forever) or more"
+        n_turns = float(turns) if turns is not None else (cur.turns if cur else 0.0)
+        if self.failsafes is not None:
+            for k in range(FENCE_SAMPLES):
+                a = 2 * math.pi * k / FENCE_SAMPLES
+                out = self.failsafes.fence_violation(cx + r * math.cos(a), cy + r * math.sin(a), zz)
+                if out:
+                    return False, f"the circle leaves the geofence ({out})"
+        spec = OrbitSpec(float(cx), float(cy), zz, r, signed, ymode, n_turns)
+        t, yaw = self.t, self._ref_yaw()
+        tangential = ORBIT_TANGENTIAL_SHARE * acc
+        rate = self._yaw_rate()
+        keep = self.motion.state() if cur is not None and isinstance(self.motion, Orbit) else None
+        if keep is not None and spec.on_circle(rx, ry, rz):  # round the same circle: speed and heading change smoothly
+            self.motion = Orbit(spec, None, t, yaw, tangential, rate, start=keep, stick_yaw_rate=self._stick_yaw_rate)
+        else:
+
+            def approach(t0):
+                px, py, pz = self._ref_pos()
+                tx, ty, tz = circle_point_nearest(spec, px, py)
+                face = math.atan2(spec.cy - ty, spec.cx - tx)
+                return LineMove((px, py, pz), (tx, ty, tz), self.cruise, acc, t0, self._ref_yaw(), face, rate)
+
+            self.motion = Orbit(
+                spec, self._after_braking(approach), t, yaw, tangential, rate, stick_yaw_rate=self._stick_yaw_rate
+            )
+        prev = self.mode
+        self.mode = Mode.ORBIT
+        self.runner = self.follower = self.attitude = None
+        self.rtl_phase = ""
+        if prev is not Mode.ORBIT:
+            self.notify(INFO, f"Mode: {Mode.ORBIT.value}")
+        way = "clockwise" if spec.clockwise else "anticlockwise"
+        self.notify(INFO, f"Orbit: radius {r:g} m, {abs(signed):.2f} m/s {way}")
+        return True, "orbit"
+
+    def orbit_spec(self) -> OrbitSpec | None:
+        """The orbit being flown (ORBIT_EXECUTION_STATUS), or None."""
+        if self.mode is Mode.ORBIT and isinstance(self.motion, Orbit):
+            return self.motion.spec
+        return None
+
+    def _stick_yaw_rate(self) -> float:
+        p = self.params
+        yaw = self.sticks.read(self.t, float(p["COM_RC_LOSS_T"]), float(p["MAN_DEADZONE"]))[3]
+        return -yaw * math.radians(float(p["MPC_MAN_Y_MAX"]))  # stick right: clockwise
+
+    def set_roi(self, point) -> tuple[bool, str]:
+        """Region of interest (x, y, z m), or None to clear it: in Hold, Mission and Orbit the
+        vehicle turns (at MPC_YAWRAUTO_MAX) to keep it in front. Cleared at disarm."""
+        self.roi = None if point is None else tuple(float(v) for v in point)
+        if point is None and self.mode is Mode.LOITER and not self.landed:
+            _keep_heading(self.motion, float(self.core.ref[9]), self.t, self._yaw_rate())
+        return True, "roi"
+
+    def _apply_roi(self, t: float, prev_yaw: float) -> None:
+        """The heading the ROI asks for, in place of the motion's; after the ROI is cleared (or
+        the mode leaves ROI_MODES) it hands back to the motion's heading without a step."""
+        active = self.roi is not None and self.mode in ROI_MODES and not self.landed
+        if not active and self._roi_slew is None:
+            return
+        r = self.core.ref
+        want, rate = float(r[9]), float(r[10])
+        if self._roi_slew is None:
+            self._roi_slew = YawSlew(prev_yaw, self._yaw_rate())
+            self._roi_slew.t = t - self.core.dt
+        if active:
+            dx, dy = self.roi[0] - r[0], self.roi[1] - r[1]
+            d2 = dx * dx + dy * dy
+            if d2 > ROI_MIN_DISTANCE**2:
+                want, rate = math.atan2(dy, dx), (dy * r[3] - dx * r[4]) / d2
+            else:
+                want, rate = self._roi_slew.yaw, 0.0
+        r[9], r[10] = self._roi_slew.step(t, want, rate)
+        if not active and self._roi_slew.tracking:
+            self._roi_slew = None
+
+    def follow_target(self, fix: TargetFix) -> str:
+        """A fix of the Follow Me target; '' if taken, else why it was ignored (and counted)."""
+        return self.target.offer(fix, float(self.params["FLW_TGT_RS"]))
+
+    def _follow_settings(self):
+        p = self.params
+        return (
+            float(p["FLW_TGT_DST"]),
+            float(p["FLW_TGT_HT"]),
+            float(p["FLW_TGT_FA"]),
+            int(p["FLW_TGT_ALT_M"]),
+            float(p["FLW_TGT_MAX_VEL"]),
+        )
 
     def load_mission(self, items: list[NavItem]) -> None:
         self.mission = list(items)
@@ -482,6 +648,13 @@ class Commander:
             self.motion = self.runner.update(t)
         elif mode is Mode.OFFBOARD:
             self._start_offboard()
+        elif mode is Mode.FOLLOW:
+            if self.target.age(t) > float(self.params["FLW_TGT_LOSS_T"]):
+                self.target.reset()  # an old fix is not followed: wait for the target
+            self._follow_had_target = False
+            self.motion = FollowMotion(
+                self.target, self._follow_settings, self.home[2], x, list(self.core.ref), self.limits, self.core.dt
+            )
         if prev is not mode:
             self.notify(INFO, f"Mode: {mode.value}")
 
@@ -562,6 +735,17 @@ class Commander:
             if self.runner.finished and not self.mission_finished:
                 self.mission_finished = True
                 self.notify(INFO, "Mission finished")
+        if self.mode is Mode.ORBIT and self.motion.done(t):
+            self.notify(INFO, "Orbit complete")
+            self._enter(Mode.LOITER)
+        if self.mode is Mode.FOLLOW:
+            if self.target.pos is not None and not self._follow_had_target:
+                self._follow_had_target = True
+                self.notify(INFO, "Follow Me: following the target")
+            lost = float(self.params["FLW_TGT_LOSS_T"])
+            if self._follow_had_target and self.target.age(t) > lost:
+                self.notify(WARNING, f"Follow Me: no target fix for {lost:g} s: holding")
+                self._enter(Mode.LOITER)
         if self.failsafes is not None:
             self.failsafes.update()
         core = self.core
@@ -571,9 +755,12 @@ class Commander:
             core.ref[0:6] = core.est[0:6]
             core.ref[6:9] = 0.0
             core.ref[9], core.ref[10] = core.est[PSI], core.est[R_RATE]
+            self._roi_slew = None
             core.set_level(ATTITUDE)
         else:
+            prev_yaw = float(core.ref[9])
             self.motion.fill(t, core.ref, core.est)
+            self._apply_roi(t, prev_yaw)
             core.set_level(POSITION)
         if self.armed:
             self._auto_disarm()

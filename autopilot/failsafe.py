@@ -116,15 +116,13 @@ class Failsafes:
         self._event(CRITICAL if action else WARNING, f"Failsafe: {why}: {ACTION_NAMES[action]}")
 
     def outside_fence(self) -> str:
-        x, y, z = self.c.position()
+        return self.fence_violation(*self.c.position())
+
+    def fence_violation(self, x: float, y: float, z: float) -> str:
+        """Why the point (x, y, z) m would be outside the geofence, or ''."""
+        p = self.params
         return fence_violation(
-            x,
-            y,
-            z,
-            self.c.home,
-            self.fence,
-            float(self.params["GF_MAX_HOR_DIST"]),
-            float(self.params["GF_MAX_VER_DIST"]),
+            x, y, z, self.c.home, self.fence, float(p["GF_MAX_HOR_DIST"]), float(p["GF_MAX_VER_DIST"])
         )
 
     def update(self) -> None:

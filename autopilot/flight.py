@@ -7,17 +7,24 @@ ground-truth streams, metrics and tests. A step flies one of two levels: ``POSIT
 position laws on ``ref``, layout :mod:`autopilot.reference`) or ``ATTITUDE`` (the attitude
 part of the same law on ``aref``, layout :mod:`autopilot.controllers.attitude`: attitude
 offboard, Altitude, Stabilized). Frame: the paper's (x east, y north, z up). No MAVLink here.
+
+A motor test (:class:`MotorTest`, MAV_CMD_DO_MOTOR_TEST) spins rotors while disarmed: its steps
+hand the compiled step the rotor command as an external law's U (eq 9 of the tested rotors'
+Ω², which the allocation inverts exactly), so the world's rotors, delay and lag turn them.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from sim_bridge.figures import FIGURES
-from sim_bridge.vehicle import VehicleParams
+from sim_bridge.plant import rotor_inputs
+from sim_bridge.vehicle import P_OMEGA_MAX_SQ, VehicleParams
 from sim_bridge.world import World
 
-from .controllers import LQIController, PDController
+from .controllers import KIND_EXTERNAL, LQIController, PDController
 from .controllers.attitude import A_THRUST, N_AREF
 from .controllers.registry import by_kind, specs
 from .estimator import Estimator
@@ -26,6 +33,21 @@ from .loop import LEVEL_ATTITUDE, LEVEL_POSITION, REASONS, RUN_OK, sitl_act, sit
 from .params import ParamStore
 
 POSITION, ATTITUDE = "position", "attitude"
+
+
+class MotorTest:
+    """Rotors spun while disarmed (PX4's actuator test): ``share[i]`` of rotor i's full thrust
+    (Ω_max², the flight stack's figure; NaN: not under test) until simulation time ``until``.
+    As PX4's ``ActuatorTest``, each rotor keeps its own value and every command restarts the one
+    timeout."""
+
+    def __init__(self) -> None:
+        self.share = np.full(4, np.nan)
+        self.until = 0.0
+
+    def running(self) -> list[int]:
+        """The rotors (0-based) turning under the test."""
+        return [i for i in range(4) if math.isfinite(self.share[i]) and self.share[i] > 0.0]
 
 
 def build_controllers(vehicle: VehicleParams, p) -> dict:
@@ -76,6 +98,9 @@ class FlightCore:
         self.kind = int(params["CTL_TYPE"])
         self._match = None
         self._law_flew = None  # the Python law that flew the step being made, if one did
+        self.motor_test: MotorTest | None = None  # rotors spun while disarmed (MAV_CMD_DO_MOTOR_TEST)
+        self._testing = False  # this step flies the motor test (motors_on only for the compiled call)
+        self._test_om = np.zeros(4)
 
     @property
     def t(self) -> float:
@@ -190,14 +215,43 @@ class FlightCore:
     def engage(self) -> None:
         """Motors on from rest: the controller starts with a clean memory."""
         if not self.motors_on:
+            self.motor_test = None  # armed outputs replace a test (PX4 applies its override disarmed only)
             self.controller.reset()
             self.sat = 0
             self.motors_on = True
 
     def cut(self) -> None:
         self.motors_on = False
+        self.motor_test = None
         self.u[:] = 0.0
         self.omega_sq[:] = 0.0
+
+    # ---- motor test (MAV_CMD_DO_MOTOR_TEST) ---------------------------------------------------
+    def test_motor(self, rotor: int, share: float, duration: float) -> None:
+        """Spin ``rotor`` (0-based) at ``share`` (0..1) of its full thrust, the others under test
+        keeping theirs, for ``duration`` s of simulation time from now (0 stops this rotor).
+        The caller checks that the vehicle is disarmed and on the ground."""
+        test = self.motor_test or MotorTest()
+        test.share[rotor] = min(max(float(share), 0.0), 1.0)
+        test.until = self.t + float(duration)
+        self.motor_test = test if test.running() else None
+
+    def _test_step(self, test: MotorTest) -> tuple:
+        """:meth:`prepare` for a motor test's step: the tested rotors' Ω² as U (eq 9, on the flight
+        stack's airframe, whose allocation gives them back exactly), flown as an external law's;
+        ``motors_on`` is the compiled step's "armed" from here to :meth:`finish`."""
+        om = self._test_om
+        wmax_sq = self.fvp[P_OMEGA_MAX_SQ]
+        for i in range(4):
+            s = test.share[i]
+            om[i] = s * wmax_sq if math.isfinite(s) and s > 0.0 else 0.0
+        rotor_inputs(om, self.fvp, self.u)
+        ctl = self.controllers[self.kind]
+        gains, cstate = (ctl.gains, ctl.state) if ctl.compiled else (ctl.attitude_gains, ctl.attitude_state)
+        self._law_flew = None
+        self._testing = True
+        self.motors_on = True
+        return LEVEL_POSITION, KIND_EXTERNAL, gains, cstate
 
     def sense(self) -> None:
         """First half of a step: the world's sensors for now, and the estimate from them (what
@@ -220,6 +274,11 @@ class FlightCore:
         """What the compiled half of :meth:`act` flies: (level LEVEL_*, kind, gains, memory).
         A Python law runs here, into ``u`` (the compiled step then only allocates it). The
         batched runtime (:mod:`autopilot.fleet`) calls this, then one compiled call for all."""
+        test = self.motor_test
+        if test is not None and not self.motors_on:
+            if self.t < test.until - 1e-9:
+                return self._test_step(test)
+            self.motor_test = None  # its time is up (simulation time): the rotors stop
         ctl = self.controllers[self.kind]
         level = LEVEL_ATTITUDE if self.level == ATTITUDE else LEVEL_POSITION
         if level == LEVEL_POSITION:
@@ -237,6 +296,9 @@ class FlightCore:
 
     def finish(self, status: int, sat: int) -> bool:
         """After the compiled half: the law sees its allocation; a diverged step cuts the motors."""
+        if self._testing:  # disarmed again outside the compiled call
+            self._testing = False
+            self.motors_on = False
         if self._law_flew is not None and status == RUN_OK:
             self._law_flew.after_allocation(self.u, sat)
         self.sat = sat

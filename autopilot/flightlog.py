@@ -56,7 +56,7 @@ MAX_QUEUE = 2000  # items waiting for the writer before new ones are dropped (â‰
 
 # PX4's vehicle_status.nav_state for each of our modes (commander.Mode values).
 NAV_STATE = {"altitude": 1, "position": 2, "mission": 3, "hold": 4, "return": 5, "offboard": 14,
-             "stabilized": 15, "takeoff": 17, "land": 18}  # fmt: skip
+             "stabilized": 15, "takeoff": 17, "land": 18, "follow me": 19, "orbit": 21}  # fmt: skip
 
 LOCAL_POSITION = ("uint64_t timestamp; float x; float y; float z; float vx; float vy; float vz; float heading; "
                   "bool xy_valid; bool z_valid; bool v_xy_valid; bool v_z_valid; double ref_lat; double ref_lon; "

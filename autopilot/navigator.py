@@ -18,6 +18,11 @@ class Nav(Enum):
     RTL = "rtl"
     LOITER_TIME = "loiter_time"
     CHANGE_SPEED = "change_speed"
+    ROI = "roi"  # DO_SET_ROI_LOCATION: face this point from now on
+    ROI_NONE = "roi_none"  # DO_SET_ROI_NONE
+
+
+IMMEDIATE = (Nav.CHANGE_SPEED, Nav.ROI, Nav.ROI_NONE)  # DO items: act and go on at once
 
 
 @dataclass
@@ -60,10 +65,14 @@ class MissionRunner:
         return (px if tx is None else tx, py if ty is None else ty, pz if tz is None else tz)
 
     def _start_item(self, t: float) -> None:
-        while self.index < len(self.items) and self.items[self.index].kind is Nav.CHANGE_SPEED:
+        while self.index < len(self.items) and self.items[self.index].kind in IMMEDIATE:
             item = self.items[self.index]
-            if item.speed is not None and item.speed > 0:
+            if item.kind is Nav.CHANGE_SPEED and item.speed is not None and item.speed > 0:
                 self.ctx.set_cruise(item.speed)
+            elif item.kind is Nav.ROI:
+                self.ctx.set_roi(self._target(item))
+            elif item.kind is Nav.ROI_NONE:
+                self.ctx.set_roi(None)
             self.ctx.reached(item.seq)
             self.index += 1
         if self.index >= len(self.items):

@@ -22,7 +22,7 @@ import time
 
 from sim_bridge.figures import FIGURES, WORLDS
 
-from .controllers.registry import controller_params
+from .controllers.registry import controller_params, specs
 from .paramdef import Param, eparam, fparam, iparam
 
 _f, _i, _e = fparam, iparam, eparam
@@ -57,7 +57,7 @@ TABLE: tuple[Param, ...] = (
     ),
     _f("SIM_BAT_DRAIN", "", 0.0, 1000.0, 1.0, "Battery discharge multiplier (0 = never drains).", "sim"),
     # Flight logic (PX4 names where PX4 has one).
-    _f("MIS_TAKEOFF_ALT", "m", 0.5, 100.0, 2.5, "Take-off altitude above home.", "nav"),
+    _f("MIS_TAKEOFF_ALT", "m", 0.5, 100.0, 2.5, "Take-off altitude above home.", "nav", increment=0.5),
     _f(
         "MPC_XY_CRUISE", "m/s", 0.1, 20.0, 5.0, "Horizontal speed of missions, go-to and return (PX4's default).", "nav"
     ),
@@ -132,7 +132,77 @@ TABLE: tuple[Param, ...] = (
         "man",
     ),
     _f("NAV_ACC_RAD", "m", 0.05, 50.0, 0.5, "Default waypoint acceptance radius.", "nav"),
-    _f("RTL_RETURN_ALT", "m", 0.5, 200.0, 5.0, "Altitude above home at which the vehicle returns.", "nav"),
+    # Orbit (MAV_CMD_DO_ORBIT) and Follow Me (FOLLOW_TARGET): PX4's names, ranges and defaults.
+    _f("MC_ORBIT_RAD_MAX", "m", 1.0, 10000.0, 1000.0, "Largest orbit radius a DO_ORBIT may ask for.", "nav"),
+    _e(
+        "MC_ORBIT_YAW_MOD",
+        0,
+        "Heading in an orbit when DO_ORBIT leaves it open (its param3 NaN).",
+        "nav",
+        (
+            (0, "front to the circle centre"),
+            (1, "hold the initial heading"),
+            (2, "uncontrolled"),
+            (3, "front tangent to the circle"),
+            (4, "yaw stick"),
+        ),
+    ),
+    _f("FLW_TGT_HT", "m", 8.0, 100.0, 8.0, "Follow Me: height above the target (FLW_TGT_ALT_M 2) or home.", "nav"),
+    _f("FLW_TGT_DST", "m", 1.0, 100.0, 8.0, "Follow Me: horizontal distance from the target.", "nav"),
+    _f(
+        "FLW_TGT_FA",
+        "deg",
+        -180.0,
+        180.0,
+        180.0,
+        "Follow Me: angle round the target, 0 = in front of its course, clockwise (90 its right, 180 behind).",
+        "nav",
+    ),
+    _e(
+        "FLW_TGT_ALT_M",
+        0,
+        "Follow Me altitude: 0 = constant height above home, 1 = above the terrain (flat here: as 0), "
+        "2 = track the target's altitude.",
+        "nav",
+        ((0, "2D: height above home"), (1, "2D + terrain"), (2, "3D: track the target's altitude")),
+    ),
+    _f(
+        "FLW_TGT_MAX_VEL",
+        "m/s",
+        0.0,
+        20.0,
+        5.0,
+        "Follow Me: fastest the vehicle circles the target when its angle changes.",
+        "nav",
+    ),
+    _f(
+        "FLW_TGT_RS",
+        "",
+        0.0,
+        1.0,
+        0.1,
+        "Follow Me: target estimate smoothing (0 = take each fix as it is; higher filters more, lags more).",
+        "nav",
+    ),
+    _f(
+        "FLW_TGT_LOSS_T",
+        "s",
+        0.5,
+        60.0,
+        3.0,
+        "Follow Me: no target fix for this long (simulation time) and the vehicle holds (PX4's 3 s).",
+        "nav",
+    ),
+    _f(
+        "RTL_RETURN_ALT",
+        "m",
+        0.5,
+        200.0,
+        5.0,
+        "Altitude above home at which the vehicle returns.",
+        "nav",
+        increment=0.5,
+    ),
     _f("COM_OF_LOSS_T", "s", 0.1, 60.0, 1.0, "Offboard setpoint timeout (simulation time) before holding.", "nav"),
     _f("COM_DISARM_LAND", "s", 0.0, 60.0, 2.0, "Disarm this long after landing (0 = at once).", "nav"),
     _f(
@@ -234,6 +304,7 @@ TABLE: tuple[Param, ...] = (
         0,
         "Modes in which manual-control loss is ignored (bits): 1 mission, 2 hold/take-off/land/return, 4 offboard.",
         "fs",
+        bits=((0, "mission"), (1, "hold, take-off, land, return"), (2, "offboard")),
     ),
     # The estimator (autopilot.estimator): what the flight stack flies on.
     _e(
@@ -303,6 +374,45 @@ PRESETS: dict[str, dict] = {
 
 BY_NAME: dict[str, Param] = {p.name: p for p in TABLE}
 INDEX: dict[str, int] = {p.name: i for i, p in enumerate(TABLE)}
+
+# The group a ground station's parameter editor shows a parameter in (QGroundControl's tree, the
+# component metadata's "group"): PX4's group name where PX4 has the parameter, else the subsystem.
+# A parameter's own ``display_group`` wins, then its name here, its world or controller, its prefix.
+DISPLAY_GROUP_BY_NAME = {"NAV_ACC_RAD": "Mission", "NAV_DLL_ACT": "Commander", "NAV_RCL_ACT": "Commander"}
+DISPLAY_GROUP_BY_PREFIX = (
+    ("CTL_", "Controller"),
+    ("MIS_", "Mission"),
+    ("MPC_", "Multicopter Position Control"),
+    ("MAN_", "Multicopter Position Control"),
+    ("MC_ORBIT_", "Orbit"),
+    ("FLW_", "Follow Me"),
+    ("RTL_", "Return Mode"),
+    ("COM_", "Commander"),
+    ("BAT_", "Battery"),
+    ("GF_", "Geofence"),
+    ("FD_", "Failure Detector"),
+    ("SYS_", "System"),
+    ("EKF_", "Estimator (EKF)"),
+    ("SIM_", "Simulation"),
+)
+
+
+def display_group(p: Param) -> str:
+    """The editor's group of ``p`` (see DISPLAY_GROUP_BY_NAME); a controller's own parameters are
+    "Controller <its label>" (plugins included), the world figures "Simulated world"."""
+    if p.display_group:
+        return p.display_group
+    if p.name in DISPLAY_GROUP_BY_NAME:
+        return DISPLAY_GROUP_BY_NAME[p.name]
+    if p.group == "world":
+        return "Simulated world"
+    for spec in specs().values():
+        if any(q.name == p.name for q in spec.params):
+            return f"Controller {spec.label}"
+    for prefix, group in DISPLAY_GROUP_BY_PREFIX:
+        if p.name.startswith(prefix):
+            return group
+    return p.name.split("_", 1)[0]  # what QGroundControl does for a parameter it has no metadata for
 
 
 class ParamError(ValueError):

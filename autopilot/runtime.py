@@ -30,6 +30,10 @@ log = logging.getLogger("quadsim")
 
 MAX_BATCH_WALL = 0.004  # s of stepping before the loop services the sockets again
 MAX_BEHIND = 0.25  # s (wall) behind schedule after which the clock re-anchors (the loop could not keep up)
+# s (wall) a rebooting vehicle is silent, as a PX4 SITL re-executing itself (0.4 s of shutdown
+# delay, then start-up): no heartbeat, nothing answered; then it boots with time_boot_ms from 0.
+REBOOT_SILENCE_S = 1.5
+REBOOT_RETRY_S = 60.0  # s (wall) before a reboot that failed to build the vehicle is tried again
 
 
 class LoopStats:
@@ -162,6 +166,36 @@ class Pacer:
         return self.wall0 + (sim_t - self.sim0) / self.speedup
 
 
+class Power:
+    """Reboot and shutdown of vehicle ``index`` of a :class:`Runtime`, for its MAVLink server
+    (``MavlinkServer.power``, MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN): asked whether it may, then
+    told to after the ACK went out; the runtime does it between two passes of its loop."""
+
+    def __init__(self, runtime: Runtime, index: int) -> None:
+        self.runtime, self.index = runtime, index
+
+    def refusal(self, kind: str) -> str:
+        """'' if ``kind`` ('reboot' or 'shutdown') can be done, else why not."""
+        rt = self.runtime
+        if kind == "reboot":
+            return "" if rt.rebuild is not None else "this runtime cannot rebuild its vehicles"
+        if rt.alone:
+            return ""
+        return f"{len(rt.pacers)} vehicles share this process (stop the process instead)"
+
+    def request(self, kind: str) -> None:
+        self.runtime.requests.append((self.index, kind))
+
+
+def close_vehicle(vehicle: Vehicle) -> None:
+    """A vehicle that stops (the process ends, or it reboots): its parameters on disk now (a pending
+    debounced save included), the writer thread stopped, its flight log written out and closed."""
+    vehicle.params.flush(force=True)
+    vehicle.params.close()
+    if vehicle.flight_log is not None:
+        vehicle.flight_log.close()
+
+
 class Runtime:
     """The loop for one vehicle, or several in one process (``--count``), each on its own clock.
 
@@ -170,12 +204,25 @@ class Runtime:
     MAX_BATCH_WALL), then serves every vehicle's MAVLink, then sleeps in ``select`` until the
     next step is due or a packet arrives. Vehicles with the same speed-up share one schedule,
     so they are due together.
+
+    A reboot (:meth:`reboot`, asked over MAVLink) replaces one vehicle by ``rebuild(index)`` (a
+    fresh one from the same options and parameter file) after REBOOT_SILENCE_S of silence; its
+    links stay, the other vehicles fly on. ``alone``: this process runs the only vehicle, so a
+    shutdown may end it.
     """
 
     WARN_AFTER = 10.0  # s (wall) of running after which the loop says once if it is not keeping up
 
-    def __init__(self, vehicle: Vehicle, server: MavlinkServer, more=(), coalesce: bool = False) -> None:
+    def __init__(
+        self, vehicle: Vehicle, server: MavlinkServer, more=(), coalesce: bool = False, rebuild=None, alone=False
+    ) -> None:
         self.pacers = [Pacer(vehicle, server)] + [Pacer(v, s) for v, s in more]
+        self.rebuild, self.alone = rebuild, alone
+        self.requests: list[tuple[int, str]] = []  # (vehicle index, 'reboot' or 'shutdown') asked for
+        self.off: dict[int, float] = {}  # rebooting vehicles: index → wall time it boots again
+        self.reboots = 0
+        for i, p in enumerate(self.pacers):
+            p.server.power = Power(self, i)
         self.vehicle, self.server = vehicle, server
         self.fleet = Fleet([p.vehicle for p in self.pacers])
         for p in self.pacers:
@@ -203,11 +250,16 @@ class Runtime:
         while not self.stop:
             stepped = self._step_due(dt)
             self._serve(stepped, readable)
+            if self.requests or self.off:
+                self._power()
+                if self.stop:
+                    break
             if t_end is not None and self.vehicle.core.t >= t_end:
                 break
             now = time.monotonic()
             self.stats.busy += now - busy_since
-            wait = min(p.deadline(p.vehicle.core.t + dt) for p in self.pacers) - now
+            due = [p.deadline(p.vehicle.core.t + dt) for i, p in enumerate(self.pacers) if i not in self.off]
+            wait = min(due + list(self.off.values())) - now  # a rebooting vehicle wakes the loop to boot
             try:  # until the next step is due (or not at all if it is): which vehicles have packets?
                 ready = select.select(socks, [], [], max(wait, 0.0))[0]
             except InterruptedError:
@@ -231,6 +283,8 @@ class Runtime:
             due, deadlines = [], []
             slipped = False
             for i, p in enumerate(pacers):
+                if i in self.off:
+                    continue
                 d = p.deadline(p.vehicle.core.t + dt)
                 if now >= d:
                     if now - d > MAX_BEHIND:
@@ -258,6 +312,10 @@ class Runtime:
         sockets ``select`` found readable are read), pending transfers."""
         for i, (p, s) in enumerate(zip(self.pacers, stepped, strict=True)):
             server = p.server
+            if i in self.off:  # rebooting: what arrives is lost, nothing is sent
+                if i in readable:
+                    _discard(server.links)
+                continue
             try:
                 if s:
                     server.send_due()
@@ -269,6 +327,72 @@ class Runtime:
                 log.exception("MAVLink service error: %s", exc)
             finally:
                 server.flush()
+
+    # ---- reboot and shutdown (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, through Power) -------------------
+    def _power(self) -> None:
+        """Carry out the reboots and shutdowns asked for (their ACKs have gone out), and boot the
+        vehicles whose silence is over."""
+        requests, self.requests = self.requests, []
+        now = time.monotonic()
+        for i, kind in requests:
+            if kind == "shutdown":
+                log.info("sysid %d: shutdown asked over MAVLink: stopping", self.pacers[i].vehicle.sysid)
+                self.stop = True
+            elif i not in self.off:
+                self.reboot(i, now)
+        for i, at in list(self.off.items()):
+            if now >= at:
+                self._boot(i)
+
+    def reboot(self, i: int, now: float | None = None) -> None:
+        """Reboot vehicle ``i``: it stops now (parameters on disk, flight log closed) and stays
+        silent for REBOOT_SILENCE_S; then :meth:`_boot` builds it afresh."""
+        p = self.pacers[i]
+        log.info("sysid %d: rebooting (silent for %.1f s)", p.vehicle.sysid, REBOOT_SILENCE_S)
+        close_vehicle(p.vehicle)
+        self.off[i] = (time.monotonic() if now is None else now) + REBOOT_SILENCE_S
+
+    def _boot(self, i: int) -> None:
+        """Vehicle ``i`` comes back: a new one from ``rebuild`` (parameters from the file, on the
+        ground at the configured home, time 0), served on the same links, stepped in the same
+        batch, due with the vehicles already running."""
+        p = self.pacers[i]
+        old = p.vehicle
+        try:
+            new = self.rebuild(i)
+        except Exception:  # a vehicle that cannot boot stays silent; the others fly on
+            log.exception("sysid %d: reboot failed; trying again in %g s", old.sysid, REBOOT_RETRY_S)
+            self.off[i] = time.monotonic() + REBOOT_RETRY_S
+            return
+        p.vehicle = new
+        new.on_speedup = p._speedup_changed
+        p.server.rebind(new)
+        self.fleet.vehicles[i] = new
+        self.fleet.bind(i)
+        if i == 0:
+            self.vehicle = new
+            self.stats.sim0 -= old.core.t  # the loop's figures count simulation time across reboots
+        del self.off[i]
+        now = time.monotonic()
+        running = [q for j, q in enumerate(self.pacers) if j != i and j not in self.off]
+        if running and running[0].speedup == new.speedup:  # on the others' schedule: stepped with them
+            q = running[0]
+            p.wall0, p.sim0, p.speedup = q.deadline(q.vehicle.core.t), new.core.t, new.speedup
+        else:
+            p.anchor(now)
+        new.boot_unix = time.time()
+        self.reboots += 1
+        if "not used" in new.params.load_message:
+            p.server.statustext("warning", new.params.load_message[:150])
+        log.info("sysid %d: booted (%s)", new.sysid, new.params.load_message)
+
+    def close(self) -> None:
+        """The process stops: every vehicle closed (a rebooting one already is), sockets closed."""
+        for i, p in enumerate(self.pacers):
+            if i not in self.off:
+                close_vehicle(p.vehicle)
+            for link in p.server.links:
+                link.close()
 
     def _say_if_behind(self) -> None:
         """Once, after WARN_AFTER s: say if this many vehicles do not keep real time here."""
@@ -286,6 +410,18 @@ class Runtime:
         log.warning("%s; run fewer vehicles or a lower SIM_SPEEDUP", text)
         for p in self.pacers:
             p.server.statustext("warning", text[:150])
+
+
+def _discard(links, most: int = 1024) -> None:
+    """Read and drop what has arrived on ``links`` (a rebooting vehicle hears nothing)."""
+    for link in links:
+        for _ in range(most):
+            try:
+                link.sock.recvfrom(65535)
+            except (BlockingIOError, InterruptedError):
+                break
+            except OSError:
+                continue
 
 
 def build_links(args, sysid: int, index: int = 0) -> list[UdpLink]:
@@ -320,14 +456,15 @@ def params_path(args, sysid: int, count: int) -> str:
     return f"{stem}-sys{sysid}{ext or '.json'}"
 
 
-def make_vehicle(args, sysid: int, index: int, count: int, home: Home):
-    """One vehicle with its own parameters and links."""
+def build_vehicle(args, sysid: int, count: int, home: Home, warm_up: bool = True) -> Vehicle:
+    """One vehicle from the options: its parameters loaded from its file (``load_message`` says
+    how), on the ground at the configured home, its flight log attached. Also what a reboot
+    builds (``warm_up`` False: this process has its kernels compiled already)."""
     store = P.ParamStore(params_path(args, sysid, count))
     msg = store.load()
     (log.warning if "not used" in msg else log.info)(msg)
     if args.speedup is not None:
         store.set("SIM_SPEEDUP", args.speedup)
-    links = build_links(args, sysid, index)
     try:
         vehicle = Vehicle(store, Home(home.lat, home.lon, home.alt), sysid)
     except ValueError as exc:  # the loaded values are in range but give a failing design
@@ -338,10 +475,19 @@ def make_vehicle(args, sysid: int, index: int, count: int, home: Home):
         why = vehicle.set_param("SIM_WORLD", WORLDS.index(args.world))
         if why:
             raise SystemExit(f"--world {args.world}: {why}")
-    vehicle.core.warm_up()
+    if warm_up:
+        vehicle.core.warm_up()
     from .flightlog import attach  # the onboard ULog, one file per flight (autopilot.flightlog)
 
     attach(vehicle, getattr(args, "log_dir", None), store.path, per_sysid=count > 1 or not args.params)
+    return vehicle
+
+
+def make_vehicle(args, sysid: int, index: int, count: int, home: Home):
+    """One vehicle with its own parameters and links."""
+    vehicle = build_vehicle(args, sysid, count, home)
+    store, msg = vehicle.params, vehicle.params.load_message
+    links = build_links(args, sysid, index)
     server = MavlinkServer(vehicle, links)
     if args.signing_key:
         from .mavlink.signing import read_key_file
@@ -448,7 +594,12 @@ def run_vehicle(args) -> int:
     lo, hi = worker * count // n_workers, (worker + 1) * count // n_workers
     children = spawn_workers(args, n_workers) if worker == 0 else []
     pairs = [make_vehicle(args, sysid0 + i, i, count, home) for i in range(lo, hi)]
-    runtime = Runtime(*pairs[0], more=pairs[1:], coalesce=bool(getattr(args, "coalesce", False)))
+
+    def rebuild(i: int) -> Vehicle:  # vehicle i of this process, rebooted: as started, parameters from its file
+        return build_vehicle(args, sysid0 + lo + i, count, home, warm_up=False)
+
+    coalesce = bool(getattr(args, "coalesce", False))
+    runtime = Runtime(*pairs[0], more=pairs[1:], coalesce=coalesce, rebuild=rebuild, alone=count == 1)
 
     def _stop(signum, frame):
         runtime.stop = True
@@ -459,18 +610,13 @@ def run_vehicle(args) -> int:
         log.info("%d vehicle(s), home %.6f,%.6f,%.1f", count, home.lat, home.lon, home.alt)
     if n_workers > 1:
         log.info("worker %d of %d: system ids %d..%d", worker + 1, n_workers, sysid0 + lo, sysid0 + hi - 1)
-    first = pairs[0][0]
     try:
         runtime.run(duration=args.duration)
     finally:
-        for vehicle, server in pairs:
-            # Parameters: the values at stop on disk now (a pending debounced save included), writer stopped.
-            vehicle.params.flush(force=True)
-            vehicle.params.close()
-            if vehicle.flight_log is not None:  # the flight's log written out and closed
-                vehicle.flight_log.close()
-            for link in server.links:
-                link.close()
+        # The vehicles flying now (a rebooted one is not the one started): parameters on disk now (a
+        # pending debounced save included), writers stopped, flight logs written out; sockets closed.
+        runtime.close()
+        first = runtime.vehicle
         stop_workers(children)
         if args.stats:
             solver = {str(k): c.solve_time_percentiles() for k, c in first.core.controllers.items()

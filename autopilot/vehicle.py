@@ -7,6 +7,7 @@ passes through :mod:`autopilot.mavlink.frames`, the one NED ↔ flight-core conv
 
 from __future__ import annotations
 
+import math
 import time
 
 from sim_bridge.figures import WORLDS
@@ -25,6 +26,7 @@ from .mavlink import frames
 
 WORLD_NAMES = dict(enumerate(WORLDS))  # SIM_WORLD value → world
 DISARMED_ONLY = ("SIM_WORLD", "EKF_TYPE")
+MOTOR_TEST_MAX_S = 3.0  # PX4 (Commander::handle_command_motor_test): no motor test runs longer
 
 
 class Vehicle:
@@ -76,6 +78,8 @@ class Vehicle:
     @property
     def throttle(self) -> float:
         v = self.core.vehicle
+        if not self.core.motors_on:  # disarmed or idle (a motor test's rotor is not the flight's thrust)
+            return 0.0
         return min(1.0, max(0.0, self.core.u[0] / (4 * v.k_f * v.omega_max**2)))
 
     # ---- parameters ---------------------------------------------------------------------
@@ -190,6 +194,32 @@ class Vehicle:
             f"spectral radius {rho:.3f}): raise {name}_R_U2..U4 or change CTL_TYPE"
         ]
 
+    # ---- motor test (MAV_CMD_DO_MOTOR_TEST) --------------------------------------------------
+    def motor_test(self, motor: int, percent: float, timeout: float) -> tuple[bool, str]:
+        """Spin ``motor`` (1-based, as SERVO_OUTPUT_RAW's outputs) at ``percent`` % of its full
+        thrust for ``timeout`` s of simulation time, disarmed (0 % stops it). PX4's checks and
+        limits; (False, why) and nothing changed if it cannot."""
+        if self.commander.armed:
+            return False, "vehicle is armed"
+        if not self.commander.landed:
+            return False, "vehicle is not on the ground"
+        if not 1 <= motor <= 4:
+            return False, f"motor {motor}: this quadrotor has motors 1 to 4"
+        if not (math.isfinite(percent) and 0.0 <= percent <= 100.0):
+            return False, f"throttle {percent:g} % outside 0 to 100 %"
+        if not (math.isfinite(timeout) and timeout >= 0.0):
+            return False, f"timeout {timeout:g} s is not a duration"
+        if timeout == 0.0 or timeout > MOTOR_TEST_MAX_S:  # PX4: 0 or more than 3 s is 3 s
+            timeout = MOTOR_TEST_MAX_S
+        self.core.test_motor(motor - 1, percent / 100.0, timeout)
+        return True, f"motor {motor} at {percent:g} % for {timeout:g} s" if percent > 0 else f"motor {motor} stopped"
+
+    def stop_motor_test(self, why: str = "") -> None:
+        if self.core.motor_test is not None:
+            self.core.motor_test = None
+            if why:
+                self.commander.notify("info", f"Motor test stopped ({why})")
+
     # ---- failure injection ------------------------------------------------------------------
     def inject_failure(self, unit: int, ftype: int, instance: int = 0) -> tuple[bool, str]:
         """MAV_CMD_INJECT_FAILURE's effect (autopilot.failures): (False, why) if it cannot apply."""
@@ -219,6 +249,8 @@ class Vehicle:
     def begin_step(self) -> None:
         """The flight logic of a step, before control and the world's step (the batched runtime,
         :mod:`autopilot.fleet`, runs these for every vehicle, then one compiled call for all)."""
+        if self.core.motor_test is not None and self.commander.armed:
+            self.stop_motor_test("armed")  # armed outputs take over, as PX4's (its test applies disarmed only)
         try:
             self.commander.update()
         except Exception as exc:  # a bug in the flight logic must not stop the vehicle

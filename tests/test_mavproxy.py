@@ -8,10 +8,11 @@ MAVProxy's main thread only sleeps and never reads stdin (``mavproxy.py``, end o
 is a plain ``input()`` (``MAVProxy/modules/lib/rline.py``), which reads a pipe fine, and
 EOF on stdin ends the session cleanly. No GUI module is loaded (``--default-modules`` lists
 only console-free ones, no ``--console`` / ``--map``), and ``terrain`` is left out because it
-downloads elevation tiles. ``ftp`` is left out of the main session: the vehicle does not
-answer MAVLink FTP, and MAVProxy would first spend ~10 s timing out on ``@PARAM/param.pck``
-before falling back to PARAM_REQUEST_LIST; :func:`test_mavproxy_px4_services` loads it and
-checks exactly that (with GET_HOME_POSITION, the other PX4 service MAVProxy asks for).
+downloads elevation tiles. ``ftp`` is left out of the main session: the vehicle's MAVLink
+FTP serves only the component metadata (read-only, as PX4 serves its ``/etc/extras``), so
+MAVProxy's ``@PARAM/param.pck`` is refused (FileNotFound) before it falls back to
+PARAM_REQUEST_LIST; :func:`test_mavproxy_px4_services` loads it and checks exactly that (with
+GET_HOME_POSITION, the other PX4 service MAVProxy asks for).
 Logs, ``mav.parm`` and ``way.txt`` go to ``--state-basedir`` in ``tmp_path``; ``HOME``
 points into ``tmp_path`` too, so no ``~/.mavproxy`` of the user is read or written.
 

@@ -705,3 +705,56 @@ def test_offboard_velocity_body_attitude_and_manual_control(tmp_path):
         clock[1].cancel()
 
     run(body, tmp_path, timeout=180)
+
+
+def test_do_orbit_and_follow_me(tmp_path):
+    """MAVSDK's do_orbit and follow_me examples, in one flight: Action.do_orbit (COMMAND_INT
+    MAV_CMD_DO_ORBIT) flies round the centre facing it; FollowMe.set_config writes FLW_TGT_*,
+    start() enters PX4's Follow Me, set_target_location() is followed from behind, stop() holds.
+    At 2x: MAVSDK re-sends the target once a wall second, which must stay inside FLW_TGT_LOSS_T."""
+    from mavsdk.asyncio.plugins.action import OrbitYawBehavior
+    from mavsdk.asyncio.plugins.follow_me import Config, FollowMeAsync, TargetLocation
+
+    async def body(d: Drone):
+        clock = await _vehicle_clock(d)
+        await take_off(d, 10.0)
+        clat, clon = _offset(HOME_LAT, HOME_LON, 15.0, 0.0)
+        await d.action.do_orbit(8.0, 2.0, OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER, clat, clon, HOME_ALT + 10.0)
+        await _sim_sleep(clock, 20.0)
+        dist, speed = [], []
+        for _ in range(20):
+            p, v = await d.telemetry.position(), await d.telemetry.velocity_ned()
+            dist.append(_distance_m(p.latitude_deg, p.longitude_deg, clat, clon))
+            speed.append(math.hypot(v.north_m_s, v.east_m_s))
+            await _sim_sleep(clock, 0.5)
+        assert max(abs(r - 8.0) for r in dist) < 0.4, dist
+        assert all(abs(s - 2.0) < 0.3 for s in speed), speed
+        p = await d.telemetry.position()
+        bearing = math.degrees(
+            math.atan2((clon - p.longitude_deg) * _m_per_deg_lon(clat), (clat - p.latitude_deg) * M_PER_DEG_LAT)
+        )
+        assert _angle_diff((await d.telemetry.heading()).heading_deg, bearing) < 10
+
+        fm = FollowMeAsync(d.system)
+        await fm.set_config(Config(8.0, 4.0, 0.1, Config.FollowAltitudeMode.CONSTANT, 8.0, 180.0))
+        assert await d.param.get_param_float("FLW_TGT_DST") == pytest.approx(4.0)
+        await fm.start()
+        await wait_until(d.telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.FOLLOW_ME, 5, "Follow Me")
+        # a target 10 m west of home walking north at 1 m/s, its position given each sim second
+        t0 = clock[0]
+        north = 0.0
+        while clock[0] - t0 < 30.0:
+            north = clock[0] - t0
+            lat, lon = _offset(HOME_LAT, HOME_LON, north, -10.0)
+            await fm.set_target_location(TargetLocation(lat, lon, HOME_ALT, 0.0, 0.0, 0.0))
+            await _sim_sleep(clock, 1.0)
+        p = await d.telemetry.position()
+        tlat, tlon = _offset(HOME_LAT, HOME_LON, north, -10.0)
+        behind = _offset(tlat, tlon, -4.0, 0.0)
+        assert _distance_m(p.latitude_deg, p.longitude_deg, *behind) < 1.5, (p, behind)
+        assert abs(p.relative_altitude_m - 8.0) < 0.5
+        await fm.stop()
+        await wait_until(d.telemetry.subscribe_flight_mode(), lambda m: m == FlightMode.HOLD, 5, "Hold after stop")
+        await land_and_disarm(d, timeout=60)
+
+    run(body, tmp_path, timeout=240, speedup=2.0)

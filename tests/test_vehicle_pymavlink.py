@@ -57,7 +57,16 @@ def test_identity_streams_and_requests(vehicle):
     while (am := wait(m, "AVAILABLE_MODES", 1.5)) is not None:
         modes[am.mode_index] = (am.mode_name, am.custom_mode, am.standard_mode)
     names = {n: (cm, std) for n, cm, std in modes.values()}
-    assert len(modes) == 9 and set(names) >= {"Position", "Altitude", "Stabilized", "Hold", "Offboard", "Return"}
+    assert len(modes) == 11 and set(names) >= {
+        "Position",
+        "Altitude",
+        "Stabilized",
+        "Hold",
+        "Offboard",
+        "Return",
+        "Orbit",
+        "Follow Me",
+    }
     # PX4's standard-mode tags (QGroundControl renames a mode by its tag): only Position is POSITION_HOLD.
     assert names["Position"] == (0x30000, M.MAV_STANDARD_MODE_POSITION_HOLD)
     assert names["Altitude"] == (0x20000, M.MAV_STANDARD_MODE_ALTITUDE_HOLD)

@@ -63,6 +63,10 @@ class CommandService:
             c.MAV_CMD_DO_SET_STANDARD_MODE: self.set_standard_mode,
             c.MAV_CMD_DO_REPOSITION: self.reposition,
             c.MAV_CMD_DO_CHANGE_SPEED: self.change_speed,
+            c.MAV_CMD_DO_ORBIT: self.orbit,
+            c.MAV_CMD_DO_SET_ROI_LOCATION: self.roi_location,
+            c.MAV_CMD_DO_SET_ROI_NONE: self.roi_none,
+            c.MAV_CMD_DO_SET_ROI: self.roi_legacy,
             c.MAV_CMD_MISSION_START: self.mission_start,
             c.MAV_CMD_DO_SET_MISSION_CURRENT: self.set_mission_current,
             c.MAV_CMD_REQUEST_MESSAGE: self.request_message,
@@ -75,6 +79,8 @@ class CommandService:
             c.MAV_CMD_DO_FLIGHTTERMINATION: self.flight_termination,
             c.MAV_CMD_PREFLIGHT_STORAGE: self.preflight_storage,
             c.MAV_CMD_INJECT_FAILURE: self.inject_failure,
+            c.MAV_CMD_DO_MOTOR_TEST: self.motor_test,
+            c.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: self.reboot_shutdown,
         }
 
     def handle(self, link, peer, msg) -> None:
@@ -179,6 +185,72 @@ class CommandService:
         speed = cmd.p[0] if math.isfinite(cmd.p[0]) and cmd.p[0] > 0 else None
         return self._result(v.commander.reposition((x, y, z), yaw, speed))
 
+    def _optional(self, value: float, what: str):
+        """A command parameter where NaN means "keep": None for NaN, else the finite value."""
+        if math.isnan(value):
+            return None
+        if not math.isfinite(value):
+            raise ValueError(f"{what} {value!r} is not a number (NaN means: keep)")
+        return float(value)
+
+    def _point(self, cmd, what: str, need_latlon: bool, amsl: bool = False):
+        """(x, y, z) in the flight-core frame of the command's lat/lon/alt; None where not given.
+        ``amsl``: the altitude is above mean sea level whatever the frame says."""
+        v = self.vehicle
+        if cmd.latlon_given and not (-90 <= cmd.lat <= 90 and -180 <= cmd.lon <= 180):
+            raise ValueError(f"{what}: {cmd.lat:g}, {cmd.lon:g} is not a latitude/longitude")
+        if need_latlon and not cmd.latlon_given:
+            raise ValueError(f"{what} needs a latitude and longitude")
+        if math.isinf(cmd.alt) or (math.isfinite(cmd.alt) and abs(cmd.alt) > 1e5):
+            raise ValueError(f"{what}: altitude {cmd.alt:g} m is not an altitude")
+        frame = cmd.frame if cmd.is_int and not amsl else M.MAV_FRAME_GLOBAL
+        return frames.global_to_local(
+            cmd.lat if cmd.latlon_given else float("nan"),
+            cmd.lon if cmd.latlon_given else float("nan"),
+            cmd.alt,
+            frame,
+            v.home,
+        )
+
+    def orbit(self, cmd, link, peer):
+        """MAV_CMD_DO_ORBIT: param1 radius (m, > 0 clockwise), param2 velocity (m/s), param3
+        ORBIT_YAW_BEHAVIOUR, param4 how far round (rad, 0 = forever), centre lat/lon, altitude;
+        NaN keeps the current orbit's value. The altitude is AMSL whatever the frame, as in PX4
+        (MAVSDK's do_orbit sends its absolute altitude in COMMAND_INT's default relative frame)."""
+        radius = self._optional(cmd.p[0], "radius")
+        speed = self._optional(cmd.p[1], "velocity")
+        yaw = self._optional(cmd.p[2], "yaw behaviour")
+        if yaw is not None and yaw != int(yaw):
+            raise ValueError(f"yaw behaviour {yaw:g} is not an ORBIT_YAW_BEHAVIOUR")
+        turns = self._optional(cmd.p[3], "orbits")
+        x, y, z = self._point(cmd, "orbit centre", need_latlon=False, amsl=True)
+        ok, why = self.vehicle.commander.orbit(radius, speed, None if yaw is None else int(yaw), (x, y), z, turns)
+        if not ok:
+            self.server.statustext("warning", f"Orbit denied: {why}")
+        return ACCEPTED if ok else DENIED
+
+    def roi_location(self, cmd, link, peer):
+        """MAV_CMD_DO_SET_ROI_LOCATION: face this point in Hold, Mission and Orbit."""
+        x, y, z = self._point(cmd, "ROI", need_latlon=True)
+        v = self.vehicle
+        self.vehicle.commander.set_roi((x, y, v.commander.home[2] if z is None else z))
+        self.server.statustext("info", f"ROI set: {cmd.lat:.7f}, {cmd.lon:.7f}")
+        return ACCEPTED
+
+    def roi_none(self, cmd, link, peer):
+        self.vehicle.commander.set_roi(None)
+        self.server.statustext("info", "ROI cleared")
+        return ACCEPTED
+
+    def roi_legacy(self, cmd, link, peer):
+        """MAV_CMD_DO_SET_ROI (deprecated): param1 MAV_ROI_NONE or MAV_ROI_LOCATION."""
+        if cmd.p[0] == M.MAV_ROI_NONE:
+            return self.roi_none(cmd, link, peer)
+        if cmd.p[0] == M.MAV_ROI_LOCATION:
+            return self.roi_location(cmd, link, peer)
+        self.server.statustext("warning", f"DO_SET_ROI mode {cmd.p[0]:g}: only NONE (0) and LOCATION (3)")
+        return UNSUPPORTED
+
     def change_speed(self, cmd, link, peer):
         speed = cmd.p[1]
         if not math.isfinite(speed) or speed == -1.0:
@@ -210,6 +282,7 @@ class CommandService:
         if cmd.p[0] >= 0.5:
             v = self.vehicle
             v.commander.disarm(force=True, reason="flight termination")
+            v.stop_motor_test("flight termination")  # PX4's lockdown overrides a motor test too
             return ACCEPTED
         return ACCEPTED
 
@@ -226,6 +299,61 @@ class CommandService:
         if action == 0.0:
             return ACCEPTED
         return UNSUPPORTED
+
+    # ---- vehicle setup: motor test, reboot (QGroundControl's Vehicle Setup) -------------------
+    def _deny(self, what: str, reason: str, result: int = DENIED) -> int:
+        self.server.statustext("warning", f"{what} denied: {reason}")
+        return result
+
+    def motor_test(self, cmd, link, peer):
+        """MAV_CMD_DO_MOTOR_TEST as PX4 (Commander::handle_command_motor_test): param1 motor
+        (1-based), param2 MOTOR_TEST_THROTTLE_TYPE (PERCENT only), param3 throttle %, param4
+        timeout s (0 or over 3 s: 3 s), param5 motor count (0 or 1), param6 order (ignored, as
+        PX4). Disarmed and on the ground only; throttle outside 0..100 % is refused, not clamped."""
+        v = self.vehicle
+        if v.commander.armed:
+            return self._deny("Motor test", "vehicle is armed")
+        for i, what in enumerate(("motor", "throttle type", "throttle", "timeout")):
+            if not math.isfinite(cmd.p[i]):
+                return self._deny("Motor test", f"{what} (param{i + 1}) is not a number")
+        throttle_type = math.floor(cmd.p[1] + 0.5)
+        if throttle_type != M.MOTOR_TEST_THROTTLE_PERCENT:
+            return self._deny("Motor test", f"throttle type {throttle_type}: only percent (0)", UNSUPPORTED)
+        if math.isfinite(cmd.p[4]) and math.floor(cmd.p[4] + 0.5) > 1:
+            return self._deny("Motor test", "one motor per command (param5 motor count 0 or 1)", UNSUPPORTED)
+        ok, reason = v.motor_test(math.floor(cmd.p[0] + 0.5), cmd.p[2], cmd.p[3])
+        if not ok:
+            return self._deny("Motor test", reason)
+        self.server.statustext("info", f"Motor test: {reason}")
+        return ACCEPTED
+
+    def reboot_shutdown(self, cmd, link, peer):
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, param1 as PX4 reads it (the others, companion,
+        camera, gimbal, are ignored as PX4 does): 0 nothing; 1 reboot (the ACK first; then the
+        runtime restarts this vehicle's flight stack: :meth:`autopilot.runtime.Runtime.reboot`);
+        2 shutdown (the process ends, as PX4's SITL, when it runs this vehicle alone); 3 reboot
+        to the bootloader (there is none: a reboot, as PX4's SITL). Disarmed only, as PX4's
+        ``shutdown_if_allowed``."""
+        if not math.isfinite(cmd.p[0]):
+            return self._deny("Reboot", "param1 is not a number")
+        action = int(cmd.p[0])  # PX4: const int param1 = cmd.param1
+        if action == 0:
+            return ACCEPTED
+        if action not in (1, 2, 3):
+            return self._deny("Reboot", f"param1 {action}: 0 nothing, 1 reboot, 2 shutdown, 3 bootloader")
+        what = "Shutdown" if action == 2 else "Reboot"
+        if self.vehicle.commander.armed:
+            return self._deny(what, "vehicle is armed")
+        power = self.server.power
+        if power is None:
+            return self._deny(what, "not available in this process", UNSUPPORTED)
+        kind = "shutdown" if action == 2 else "reboot"
+        why = power.refusal(kind)
+        if why:
+            return self._deny(what, why)
+        self.server.statustext("notice", "Shutting down" if action == 2 else "Rebooting")
+        self._after_ack = lambda: power.request(kind)
+        return ACCEPTED
 
     # ---- failure injection (PX4's SYS_FAILURE_EN / MAV_CMD_INJECT_FAILURE) -----------------
     def inject_failure(self, cmd, link, peer):

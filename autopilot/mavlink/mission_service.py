@@ -29,6 +29,9 @@ MISSION_COMMANDS = {
     M.MAV_CMD_NAV_LOITER_TIME: Nav.LOITER_TIME,
     M.MAV_CMD_NAV_DELAY: Nav.LOITER_TIME,  # MAVSDK's loiter_time_s: hold where it is for param1 s
     M.MAV_CMD_DO_CHANGE_SPEED: Nav.CHANGE_SPEED,
+    M.MAV_CMD_DO_SET_ROI_LOCATION: Nav.ROI,
+    M.MAV_CMD_DO_SET_ROI_NONE: Nav.ROI_NONE,
+    M.MAV_CMD_DO_SET_ROI: Nav.ROI,  # the deprecated form: param1 MAV_ROI_NONE (0) or MAV_ROI_LOCATION (3)
 }
 FENCE_COMMANDS = {
     M.MAV_CMD_NAV_FENCE_RETURN_POINT,
@@ -166,6 +169,13 @@ def validate(item: Item, mission_type: int) -> int:
         return M.MAV_MISSION_INVALID_PARAM5_X if math.isnan(item.x) else M.MAV_MISSION_INVALID_PARAM6_Y
     if item.command in (M.MAV_CMD_NAV_LOITER_TIME, M.MAV_CMD_NAV_DELAY) and not (0 <= item.param1 <= 1e5):
         return M.MAV_MISSION_INVALID_PARAM1
+    if item.command == M.MAV_CMD_DO_SET_ROI and item.param1 not in (M.MAV_ROI_NONE, M.MAV_ROI_LOCATION):
+        return M.MAV_MISSION_INVALID_PARAM1  # ROI on a waypoint or a target: not supported
+    roi_at = item.command == M.MAV_CMD_DO_SET_ROI_LOCATION or (
+        item.command == M.MAV_CMD_DO_SET_ROI and item.param1 == M.MAV_ROI_LOCATION
+    )
+    if roi_at and (item.frame == M.MAV_FRAME_MISSION or math.isnan(item.x) or math.isnan(item.y)):
+        return M.MAV_MISSION_INVALID_PARAM5_X if math.isnan(item.x) else M.MAV_MISSION_INVALID_PARAM6_Y
     return M.MAV_MISSION_ACCEPTED
 
 
@@ -174,6 +184,8 @@ def to_nav(item: Item, home) -> NavItem:
         item.frame, item.x, item.y, item.z, home, allow_zero_latlon=item.command == M.MAV_CMD_NAV_WAYPOINT
     )
     kind = MISSION_COMMANDS[item.command]
+    if item.command == M.MAV_CMD_DO_SET_ROI and item.param1 == M.MAV_ROI_NONE:
+        kind = Nav.ROI_NONE
     yaw = None
     if kind in (Nav.WAYPOINT,) and math.isfinite(item.param4):
         yaw = frames.yaw_ned_to_enu(math.radians(item.param4))

@@ -14,7 +14,8 @@ from ..commander import Mode
 from .dialect import mavlink as M
 
 MAIN_ALTCTL, MAIN_POSCTL, MAIN_AUTO, MAIN_OFFBOARD, MAIN_STABILIZED = 2, 3, 4, 6, 7
-SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND = 2, 3, 4, 5, 6
+SUB_TAKEOFF, SUB_LOITER, SUB_MISSION, SUB_RTL, SUB_LAND, SUB_FOLLOW_TARGET = 2, 3, 4, 5, 6, 8
+SUB_POSCTL_ORBIT = 1  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT: Orbit is a sub-mode of Position
 
 # mode → (main, sub, name, MAV_STANDARD_MODE)
 TABLE = {
@@ -27,7 +28,11 @@ TABLE = {
     Mode.MISSION: (MAIN_AUTO, SUB_MISSION, "Mission", M.MAV_STANDARD_MODE_MISSION),
     Mode.RTL: (MAIN_AUTO, SUB_RTL, "Return", M.MAV_STANDARD_MODE_SAFE_RECOVERY),
     Mode.LAND: (MAIN_AUTO, SUB_LAND, "Land", M.MAV_STANDARD_MODE_LAND),
+    Mode.ORBIT: (MAIN_POSCTL, SUB_POSCTL_ORBIT, "Orbit", M.MAV_STANDARD_MODE_ORBIT),
+    Mode.FOLLOW: (MAIN_AUTO, SUB_FOLLOW_TARGET, "Follow Me", M.MAV_STANDARD_MODE_NON_STANDARD),
 }
+# Listed in AVAILABLE_MODES but not offered in a mode menu: Orbit is entered by MAV_CMD_DO_ORBIT.
+NOT_USER_SELECTABLE = {Mode.ORBIT}
 ORDER = [
     Mode.POSCTL,
     Mode.ALTCTL,
@@ -38,6 +43,8 @@ ORDER = [
     Mode.MISSION,
     Mode.RTL,
     Mode.LAND,
+    Mode.ORBIT,
+    Mode.FOLLOW,
 ]
 STANDARD_TO_MODE = {std: mode for mode, (_, _, _, std) in TABLE.items() if std != M.MAV_STANDARD_MODE_NON_STANDARD}
 
@@ -48,11 +55,15 @@ def custom_mode(mode: Mode) -> int:
 
 
 def from_main_sub(main: int, sub: int) -> Mode | None:
-    """The mode for PX4 (main, sub); sub 0 of AUTO means LOITER in PX4's commander."""
+    """The mode for PX4 (main, sub); sub 0 of AUTO means LOITER in PX4's commander, and a
+    main mode without sub-modes ignores the sub."""
     if main == MAIN_AUTO and sub == 0:
         sub = SUB_LOITER
+    if main == MAIN_POSCTL and sub not in (0, SUB_POSCTL_ORBIT):
+        sub = 0
+    subs = {s for m, s, _, _ in TABLE.values() if m == main}
     for mode, (m, s, _, _) in TABLE.items():
-        if m == main and (s == sub or main != MAIN_AUTO):
+        if m == main and (s == sub or len(subs) == 1):
             return mode
     return None
 

@@ -7,19 +7,26 @@ from __future__ import annotations
 
 import logging
 import math
-import struct
 import time
 import traceback
 
 from .. import __version__
 from ..commander import Mode
-from . import frames, signing
+from ..follow import TargetFix
+from . import frames, metadata, signing
 from .commands import CommandService
-from .dialect import MAVLink_protocol_version_message
+from .dialect import (
+    MAVLINK_MSG_ID_COMPONENT_INFORMATION,
+    MAVLINK_MSG_ID_COMPONENT_METADATA,
+    MAVLink_component_information_message,
+    MAVLink_component_metadata_message,
+    MAVLink_protocol_version_message,
+)
 from .dialect import mavlink as M
+from .ftp_service import FtpService
 from .log_service import LogService
 from .mission_service import MissionService
-from .modes import ORDER, TABLE, custom_mode, from_custom_mode
+from .modes import NOT_USER_SELECTABLE, ORDER, TABLE, custom_mode, from_custom_mode
 from .param_service import ParamService
 from .streams import BY_ID, DATA_STREAM_GROUPS, STREAMS, Scheduler
 
@@ -46,7 +53,6 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
-FTP_NAK, FTP_ERR_UNKNOWN_COMMAND = 129, 7
 MISSION_MESSAGES = (
     "MISSION_REQUEST_LIST",
     "MISSION_REQUEST_INT",
@@ -57,7 +63,7 @@ MISSION_MESSAGES = (
     "MISSION_CLEAR_ALL",
     "MISSION_SET_CURRENT",
     "MISSION_ACK",
-)  # MAVLink FTP opcode Nak, error UnknownCommand
+)
 
 
 def _version_number() -> int:
@@ -75,6 +81,8 @@ class MavlinkServer:
         self.missions = MissionService(self, vehicle)
         self.commands = CommandService(self, vehicle)
         self.logs = LogService(self, vehicle)
+        self._metadata: metadata.ComponentMetadata | None = None  # built when first asked for
+        self.ftp = FtpService(self, lambda: self.component_metadata.files)
         vehicle.missions = self.missions
         vehicle.commander.notify = self.statustext
         self.errors = 0  # handler exceptions caught
@@ -95,9 +103,10 @@ class MavlinkServer:
             "SET_POSITION_TARGET_GLOBAL_INT": self._setpoint_global,
             "SET_ATTITUDE_TARGET": self._attitude_target,
             "MANUAL_CONTROL": self._manual_control,
+            "FOLLOW_TARGET": self._follow_target,
             "REQUEST_DATA_STREAM": self._request_data_stream,
             "TIMESYNC": self._timesync,
-            "FILE_TRANSFER_PROTOCOL": self._ftp,
+            "FILE_TRANSFER_PROTOCOL": self.ftp.handle,
             "SETUP_SIGNING": self._setup_signing,
         }
         for name in MISSION_MESSAGES:
@@ -105,6 +114,28 @@ class MavlinkServer:
         for name in ("LOG_REQUEST_LIST", "LOG_REQUEST_DATA", "LOG_REQUEST_END", "LOG_ERASE"):
             self._dispatch[name] = self.logs.handle
         self.retune(vehicle.speedup)
+
+    # Who can reboot or shut this vehicle down (MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN): the runtime
+    # that owns it (autopilot.runtime.Power: ``refusal(kind)`` → '' or why not, ``request(kind)``
+    # after the ACK). None: UNSUPPORTED. Set on the instance; __init__ leaves it alone.
+    power = None
+
+    def rebind(self, vehicle) -> None:
+        """Serve ``vehicle`` (a rebooted one) on the same links: sockets, peers heard, signing
+        and ``power`` stay; the services, stream schedules (boot time 0, default rates: a reboot
+        forgets SET_MESSAGE_INTERVAL) and counters start afresh; the stored mission, fence and
+        rally points are kept, as a restarted PX4's. Everything
+        bound to a vehicle is made in ``__init__``, so this is ``__init__`` again on the links
+        (a service added there is rebound with no change here)."""
+        signing = self.signing_active
+        stores = self.missions.stores  # missions, fence and rally survive, as in PX4's dataman
+        self.__init__(vehicle, self.links)
+        self.signing_active = signing
+        for mtype, items in stores.items():
+            if items:
+                self.missions._replace(mtype, items)
+        for link in self.links:
+            link.tx_fault = 0  # an injected MAVLink failure is gone after a reboot, as every failure
 
     @property
     def handled_messages(self) -> list[str]:
@@ -228,6 +259,29 @@ class MavlinkServer:
         if not self.vehicle.commander.manual_input(*sticks):
             self.ignored += 1  # COM_RC_IN_MODE takes no MAVLink sticks (as PX4: silently)
 
+    def _follow_target(self, link, peer, msg) -> None:
+        """FOLLOW_TARGET (a ground station's position, for Follow Me): put in the flight-core
+        frame and handed to the commander; one that cannot be a position, or is older than the
+        last one taken, is ignored, counted (IN_REJECT) and said (once a second)."""
+        lat, lon, alt = msg.lat / 1e7, msg.lon / 1e7, float(msg.alt)
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180) or (msg.lat == 0 and msg.lon == 0):
+            self.refuse_input("FOLLOW_TARGET", f"{lat:g}, {lon:g} is not a target position")
+            return
+        if not math.isfinite(alt) or abs(alt) > 1e5:
+            self.refuse_input("FOLLOW_TARGET", f"altitude {alt!r} m is not an altitude")
+            return
+        v = self.vehicle
+        x, y = v.home.to_local(lat, lon)
+        z = v.home.amsl_to_local_z(alt)
+        vel = None
+        if int(msg.est_capabilities) & 2:  # velocity given (NED)
+            n, e, d = (float(c) for c in msg.vel)
+            if all(math.isfinite(c) for c in (n, e, d)):
+                vel = frames.ned_to_enu(n, e, d)
+        why = v.commander.follow_target(TargetFix(v.core.t, int(msg.timestamp), (x, y, z), vel))
+        if why:
+            self.refuse_input("FOLLOW_TARGET", why)
+
     def _request_data_stream(self, link, peer, msg) -> None:
         sid, rate, start = int(msg.req_stream_id), float(msg.req_message_rate), int(msg.start_stop)
         if not math.isfinite(rate) or rate > 1000.0:
@@ -266,16 +320,13 @@ class MavlinkServer:
         self.set_signing_key(key, int(msg.initial_timestamp))
         self.statustext("info", "Signing: key set" if self.signing_active else "Signing: disabled")
 
-    def _ftp(self, link, peer, msg) -> None:
-        """No MAVLink FTP here: refuse every request at once, so that clients (MAVProxy,
-        QGroundControl) fall back to the parameter and mission protocols without waiting."""
-        req = bytes(msg.payload)
-        seq, session, opcode = int.from_bytes(req[0:2], "little"), req[2], req[3]
-        nak = struct.pack(
-            "<HBBBBBBIB", (seq + 1) & 0xFFFF, session, FTP_NAK, 1, opcode, 0, 0, 0, FTP_ERR_UNKNOWN_COMMAND
-        )
-        reply = M.MAVLink_file_transfer_protocol_message(0, peer.sysid, peer.compid, list(nak.ljust(251, b"\0")))
-        link.send_to(reply, peer.addr)
+    @property
+    def component_metadata(self) -> metadata.ComponentMetadata:
+        """The general and parameter metadata files (autopilot.mavlink.metadata), built from the
+        parameter table at the first request and kept: served over MAVLink FTP (``self.ftp``)."""
+        if self._metadata is None:
+            self._metadata = metadata.build()
+        return self._metadata
 
     # ---- send ------------------------------------------------------------------------------
     def send_due(self) -> None:
@@ -333,6 +384,7 @@ class MavlinkServer:
         self.params.pump()
         self.missions.pump()
         self.logs.pump()
+        self.ftp.pump()
         err = self.vehicle.params.error  # set by the parameter file's writer thread
         if err != self._said_param_error:
             self._said_param_error = err
@@ -364,6 +416,15 @@ class MavlinkServer:
     def protocol_version(self):
         return MAVLink_protocol_version_message(200, 100, 200, [0] * 8, [0] * 8)
 
+    def component_metadata_message(self, msg_id: int = MAVLINK_MSG_ID_COMPONENT_METADATA):
+        """COMPONENT_METADATA, or the older COMPONENT_INFORMATION QGroundControl asks for when that
+        is refused: the MAVLink-FTP URI and CRC of the general metadata file, as PX4 answers."""
+        md = self.component_metadata
+        t = self.vehicle.time_boot_ms
+        if msg_id == MAVLINK_MSG_ID_COMPONENT_INFORMATION:
+            return MAVLink_component_information_message(t, md.general_crc, metadata.GENERAL_URI, 0, "")
+        return MAVLink_component_metadata_message(t, md.general_crc, metadata.GENERAL_URI)
+
     def available_modes(self, index: int = 0) -> list:
         n = len(ORDER)
         out = []
@@ -371,7 +432,8 @@ class MavlinkServer:
             if index and i != index:
                 continue
             main, sub, name, std = TABLE[mode]
-            out.append(M.MAVLink_available_modes_message(n, i, std, custom_mode(mode), 0, name.encode()))
+            props = M.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE if mode in NOT_USER_SELECTABLE else 0
+            out.append(M.MAVLink_available_modes_message(n, i, std, custom_mode(mode), props, name.encode()))
         return out
 
     def on_request(self, msg_id: int, param2: float, link):
@@ -386,6 +448,8 @@ class MavlinkServer:
             return msgs or None
         if msg_id == M.MAVLINK_MSG_ID_MESSAGE_INTERVAL:
             return None
+        if msg_id in (MAVLINK_MSG_ID_COMPONENT_METADATA, MAVLINK_MSG_ID_COMPONENT_INFORMATION):
+            return [self.component_metadata_message(msg_id)]
         stream = BY_ID.get(msg_id)
         if stream is None:
             return None

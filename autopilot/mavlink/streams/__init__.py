@@ -29,11 +29,12 @@ from .status import (
     ExtendedSysState,
     Heartbeat,
     MissionCurrent,
+    OrbitExecutionStatus,
     ProjectValues,
     SysStatus,
     SystemTime,
 )
-from .targets import ActuatorOutputStatus, AttitudeTarget, PositionTargetLocalNed, ServoOutputRaw
+from .targets import ActuatorOutputStatus, AttitudeTarget, EscStatus, PositionTargetLocalNed, ServoOutputRaw
 
 WALL_BUDGET = 3000.0  # messages per wall second per link, heartbeat excluded
 MIN_INTERVAL = 0.001  # s of simulation time: no stream faster than 1 kHz
@@ -65,6 +66,8 @@ STREAMS = [
     PositionTargetLocalNed(),
     ServoOutputRaw(),
     ActuatorOutputStatus(),
+    EscStatus(),
+    OrbitExecutionStatus(),
 ]
 BY_ID = {s.msg_id: s for s in STREAMS}
 

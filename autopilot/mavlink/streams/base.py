@@ -26,7 +26,7 @@ LANDED = {
     "takeoff": M.MAV_LANDED_STATE_TAKEOFF,
     "landing": M.MAV_LANDED_STATE_LANDING,
 }
-AUTO_MODES = {Mode.LOITER, Mode.TAKEOFF, Mode.MISSION, Mode.RTL, Mode.LAND}
+AUTO_MODES = {Mode.LOITER, Mode.TAKEOFF, Mode.MISSION, Mode.RTL, Mode.LAND, Mode.FOLLOW}
 
 
 class Stream:

@@ -165,3 +165,25 @@ class ProjectValues(Stream):
                 t, b"MPC_SLV_MS", 1e3 * getattr(v.core.controller, "last_solve_s", 0.0)
             ),
         ]
+
+
+class OrbitExecutionStatus(Stream):
+    """ORBIT_EXECUTION_STATUS while orbiting, which QGroundControl draws: the radius signed
+    (positive clockwise), the centre (degE7) and the altitude (m AMSL) in MAV_FRAME_GLOBAL,
+    as PX4's FlightTaskOrbit reports them; nothing in other modes. PX4's 2 Hz on both links."""
+
+    name, msg_id, rates = "ORBIT_EXECUTION_STATUS", M.MAVLINK_MSG_ID_ORBIT_EXECUTION_STATUS, (2.0, 2.0)
+
+    def build(self, v):
+        spec = v.commander.orbit_spec()
+        if spec is None:
+            return None
+        lat, lon = v.home.to_global(spec.cx, spec.cy)
+        return M.MAVLink_orbit_execution_status_message(
+            v.time_usec,
+            spec.radius if spec.clockwise else -spec.radius,
+            M.MAV_FRAME_GLOBAL,
+            int(round(lat * 1e7)),
+            int(round(lon * 1e7)),
+            v.home.local_z_to_amsl(spec.z),
+        )

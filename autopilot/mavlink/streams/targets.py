@@ -11,15 +11,25 @@ ACTUATOR_OUTPUT_STATUS, so that a ground station or a log shows what is asked be
   while attitude is flown.
 * SERVO_OUTPUT_RAW / ACTUATOR_OUTPUT_STATUS: each rotor's command as a PWM value, 1000 µs
   for a stopped rotor to 2000 µs at Ω_max, linear in thrust (Ω²); 900 µs disarmed (PX4's
-  simulator).
+  simulator), but for the rotors a motor test (MAV_CMD_DO_MOTOR_TEST) spins.
+* ESC_STATUS: what the ESCs report: each rotor's speed in the world (rpm), the battery's
+  voltage, and a current from the battery model's share for that rotor. Off by default, on
+  request: PX4 streams it (1 Hz) only from ESC telemetry, which its SITL has not, and
+  pymavlink 2.4's XML lacks it (:mod:`autopilot.mavlink.dialect` declares it).
 """
 
 from __future__ import annotations
 
+import math
+
+from sim_bridge.boundary import S_ESC
+
 from ...attitude import thrust_normalised
+from ...battery import I_HOVER
 from ...controllers.attitude import A_P, A_PHI, A_PSI, A_Q, A_R, A_THETA
 from ...flight import ATTITUDE
 from .. import frames
+from ..dialect import MAVLINK_MSG_ID_ESC_STATUS, MAVLink_esc_status_message
 from ..dialect import mavlink as M
 from .base import Stream
 
@@ -91,10 +101,13 @@ class PositionTargetLocalNed(Stream):
 
 def rotor_pwm(v) -> list[int]:
     core = v.core
-    if not v.commander.armed:
-        return [PWM_DISARMED] * 4
     wmax = core.vehicle.omega_max**2
-    return [int(round(PWM_MIN + (PWM_MAX - PWM_MIN) * min(max(w / wmax, 0.0), 1.0))) for w in core.omega_sq]
+    pwm = [int(round(PWM_MIN + (PWM_MAX - PWM_MIN) * min(max(w / wmax, 0.0), 1.0))) for w in core.omega_sq]
+    if v.commander.armed:
+        return pwm
+    test = core.motor_test  # disarmed: only the rotors under a motor test have an output
+    on = test.running() if test is not None else ()
+    return [pwm[i] if i in on else PWM_DISARMED for i in range(4)]
 
 
 class ServoOutputRaw(Stream):
@@ -111,3 +124,17 @@ class ActuatorOutputStatus(Stream):
     def build(self, v):
         values = [float(p) for p in rotor_pwm(v)] + [0.0] * 28
         return M.MAVLink_actuator_output_status_message(v.time_usec, 4, values)
+
+
+class EscStatus(Stream):
+    name, msg_id, rates = "ESC_STATUS", MAVLINK_MSG_ID_ESC_STATUS, (0.0, 0.0)
+
+    def build(self, v):
+        core = v.core
+        omega = core.sens[S_ESC : S_ESC + 4]  # rad/s, as the ESCs report the world's rotors
+        rpm = [int(round(float(w) * 60.0 / (2.0 * math.pi))) for w in omega]
+        volts = float(v.battery.voltage)
+        veh = core.vehicle
+        hover_sq = veh.mass * veh.gravity / (4.0 * veh.k_f)  # Ω² of one rotor in hover
+        amps = [I_HOVER / 4.0 * (float(w) ** 2 / hover_sq) ** 1.5 for w in omega]  # the battery's law, per rotor
+        return MAVLink_esc_status_message(0, v.time_usec, rpm, [volts] * 4, amps)
