@@ -157,20 +157,23 @@ def test_link_loss_over_mavlink_counts_vehicle_time(tmp_path):
         assert command(m, M.MAV_CMD_COMPONENT_ARM_DISARM, [1]).result == 0
         assert command(m, M.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, math.nan, math.nan, math.nan, math.nan]).result == 0
         t_end = time.monotonic() + 3.0  # 30 s of vehicle time with heartbeats every 0.1 s of wall (1 s of vehicle)
+        t_seen = 0.0  # vehicle time of the newest message drained: the vehicle's time is at least this
         while time.monotonic() < t_end:
+            t_last_hb = t_seen  # the heartbeat about to go arrives at or after this vehicle time
             m.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
             time.sleep(0.1)
-            while m.recv_match(blocking=False) is not None:  # keep the socket drained
-                pass
-        t_last_hb = wait(m, "ATTITUDE", 2).time_boot_ms / 1000  # vehicle time of the last heartbeat (±0.1 s)
+            while (msg := m.recv_match(blocking=False)) is not None:  # keep the socket drained
+                if msg.get_type() == "ATTITUDE":
+                    t_seen = msg.time_boot_ms / 1000
         hb = wait(m, "HEARTBEAT", 2)
         assert hb.custom_mode == 0x3040000  # still holding after take-off: the link was fine
         assert wait(m, "STATUSTEXT", 5, lambda s: "link lost: hold" in s.text) is not None
         t_hold = wait(m, "ATTITUDE", 2).time_boot_ms / 1000
         assert wait(m, "STATUSTEXT", 5, lambda s: "link lost: return" in s.text) is not None
         t_ret = wait(m, "ATTITUDE", 2).time_boot_ms / 1000
-        # COM_DL_LOSS_T of vehicle time after the last heartbeat (sent up to 1 s of vehicle time before t_last_hb).
-        assert 5.0 - 1.3 <= t_hold - t_last_hb <= 5.0 + 1.5
+        # COM_DL_LOSS_T of vehicle time after the last heartbeat: never sooner (t_last_hb is at or before its
+        # arrival); later by the time the test took to send it after reading t_last_hb, and the hold's report.
+        assert 5.0 - 0.3 <= t_hold - t_last_hb <= 5.0 + 2.5
         assert 3.0 - 0.5 <= t_ret - t_hold <= 3.0 + 0.5  # COM_DLL_HOLD_T of vehicle time
         assert wait(m, "HEARTBEAT", 60, lambda h: not h.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED) is not None
     finally:

@@ -108,8 +108,8 @@ def _count_writes(monkeypatch) -> list:
     real = P.ParamStore._write
 
     def counted(self, values):
-        calls.append(dict(values))
         real(self, values)
+        calls.append(dict(values))  # after the write: a test that sees the count sees the file
 
     monkeypatch.setattr(P.ParamStore, "_write", counted)
     return calls

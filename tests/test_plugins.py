@@ -87,7 +87,19 @@ def test_an_installed_plugin_joins_the_registry_and_the_parameter_table(plugin):
 
 def test_the_contract_test_runs_on_the_plugin(plugin):
     r = subprocess.run(
-        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", "tests/test_contract.py", "-k", "example_pd"],
+        [
+            sys.executable,
+            "-m",
+            "pytest",
+            "-q",
+            "-n",
+            "0",
+            "-p",
+            "no:cacheprovider",
+            "tests/test_contract.py",
+            "-k",
+            "example_pd",
+        ],
         capture_output=True,
         text=True,
         env=plugin,
