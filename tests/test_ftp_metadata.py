@@ -529,9 +529,9 @@ def wait_param(m, name: str):
 
 # ---- 3. MAVSDK's ftp and component_metadata plugins ---------------------------------------------
 def test_mavsdk_ftp_and_component_metadata(vehicle, tmp_path, monkeypatch):
-    mavsdk = pytest.importorskip("mavsdk")
-    if int(mavsdk.__version__.split(".")[0]) < 4:
-        pytest.skip(f"the MAVSDK 4 native binding is needed, found {mavsdk.__version__}")
+    import mavsdk  # the test extras install mavsdk>=4: a missing or older one fails here, it does not skip
+
+    assert int(mavsdk.__version__.split(".")[0]) >= 4, f"MAVSDK 4 (the test extras) needed, found {mavsdk.__version__}"
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.component_metadata import ComponentMetadataAsync
     from mavsdk.asyncio.plugins.ftp import FtpAsync

@@ -322,9 +322,9 @@ def test_reboot_keeps_saved_parameters_and_sockets_comes_back_home_and_flies(tmp
 def test_mavsdk_reboot_then_reconnects_and_flies(tmp_path):
     """MAVSDK 4's action.reboot(): accepted, and after the silence MAVSDK talks to the rebooted
     vehicle as before: the parameter it set before is there, it arms and takes off."""
-    mavsdk = pytest.importorskip("mavsdk")
-    if int(mavsdk.__version__.split(".")[0]) < 4:
-        pytest.skip(f"MAVSDK 4 needed, found {mavsdk.__version__}")
+    import mavsdk  # the test extras install mavsdk>=4: a missing or older one fails here, it does not skip
+
+    assert int(mavsdk.__version__.split(".")[0]) >= 4, f"MAVSDK 4 (the test extras) needed, found {mavsdk.__version__}"
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.param import ParamAsync
