@@ -772,7 +772,8 @@ class Commander:
         # The battery feels the thrust the rotors give (after allocation), not what was asked for.
         veh = self.core.vehicle
         om = self.core.omega_sq
-        thrust = veh.k_f * (om[0] + om[1] + om[2] + om[3]) if self.core.motors_on else 0.0
+        spinning = self.core.motors_on or self.core.motor_test is not None  # a motor test drains it too
+        thrust = veh.k_f * (om[0] + om[1] + om[2] + om[3]) if spinning else 0.0
         self.battery.update(self.core.dt, thrust / (veh.mass * veh.gravity), float(self.params["SIM_BAT_DRAIN"]))
 
     def _auto_disarm(self) -> None:

@@ -206,3 +206,25 @@ def test_roi_overrides_the_orbit_heading_and_hands_back_without_a_step():
     assert abs(math.remainder(x[PSI] - math.atan2(8.0 - x[Y], 0.0 - x[X]), 2 * math.pi)) < math.radians(3)
     dyaw = max(abs(math.remainder(b - a, 2 * math.pi)) for a, b in zip(yaws, yaws[1:], strict=False))
     assert dyaw <= math.radians(float(v.params["MPC_YAWRAUTO_MAX"])) * v.core.dt * 1.01
+
+
+def test_yaw_stick_turns_the_heading_in_an_orbit_with_yaw_behaviour_4():
+    v = airborne()
+    c = v.commander
+    assert c.orbit(5.0, 1.0, 4, (0.0, 8.0), 5.0, None)[0]
+    run(v, 12.0)
+    assert c.motion.on_circle
+    yaw0 = float(v.core.truth[PSI])
+    run(v, 2.0)  # no sticks: the heading is held
+    assert abs(math.remainder(v.core.truth[PSI] - yaw0, 2 * math.pi)) < math.radians(1)
+
+    def stick(v, yaw):
+        assert c.manual_input(0.0, 0.0, 0.0, yaw)
+
+    yaw1 = float(v.core.truth[PSI])
+    run(v, 1.0, lambda v: stick(v, 0.6))  # yaw stick right: clockwise, the flight-core heading decreases
+    turned = math.remainder(v.core.truth[PSI] - yaw1, 2 * math.pi)
+    assert turned < -math.radians(10), math.degrees(turned)
+    yaw2 = float(v.core.truth[PSI])
+    run(v, 2.0, lambda v: stick(v, 0.0))  # centred: held again
+    assert abs(math.remainder(v.core.truth[PSI] - yaw2, 2 * math.pi)) < math.radians(3)

@@ -365,3 +365,24 @@ def test_mavsdk_reboot_then_reconnects_and_flies(tmp_path):
     finally:
         code = veh.stop()
     assert code == 0 and "Traceback" not in veh.output(), veh.output()[-4000:]
+
+
+def test_a_motor_test_drains_the_battery():
+    from autopilot.params import ParamStore
+    from autopilot.vehicle import Vehicle
+
+    v = Vehicle(ParamStore(None))
+    v.commander.notify = lambda severity, text: None
+    steps = int(round(1.0 / v.core.dt))
+
+    def drain() -> float:
+        before = v.battery.remaining
+        for _ in range(steps):
+            v.step()
+        return before - v.battery.remaining
+
+    idle = drain()
+    assert v.motor_test(2, 50.0, 1.0)[0]
+    spinning = drain()
+    assert spinning > 2.0 * idle > 0.0  # one rotor at 50 % of full thrust, against the idle draw
+    assert drain() == pytest.approx(idle, rel=0.1)  # stopped after its second
