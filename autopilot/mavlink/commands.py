@@ -167,20 +167,9 @@ class CommandService:
 
     def reposition(self, cmd, link, peer):
         v = self.vehicle
-        frame = cmd.frame if cmd.is_int else M.MAV_FRAME_GLOBAL
-        if cmd.latlon_given and not (-90 <= cmd.lat <= 90 and -180 <= cmd.lon <= 180):
-            raise ValueError(f"position {cmd.lat:g}, {cmd.lon:g} is not a latitude/longitude")
-        if math.isinf(cmd.alt) or (math.isfinite(cmd.alt) and abs(cmd.alt) > 1e5):
-            raise ValueError(f"altitude {cmd.alt:g} m is not an altitude")
+        x, y, z = self._point(cmd, "position", need_latlon=False)
         if math.isfinite(cmd.p[0]) and not -1.0 <= cmd.p[0] <= 50.0:
             raise ValueError(f"speed {cmd.p[0]:g} m/s out of range")
-        x, y, z = frames.global_to_local(
-            cmd.lat if cmd.latlon_given else float("nan"),
-            cmd.lon if cmd.latlon_given else float("nan"),
-            cmd.alt,
-            frame,
-            v.home,
-        )
         yaw = frames.yaw_ned_to_enu(cmd.p[3]) if math.isfinite(cmd.p[3]) else None  # rad, as PX4 and MAVSDK
         speed = cmd.p[0] if math.isfinite(cmd.p[0]) and cmd.p[0] > 0 else None
         return self._result(v.commander.reposition((x, y, z), yaw, speed))
