@@ -57,3 +57,28 @@ def test_coalesced_datagrams_hold_whole_frames_in_order():
     finally:
         link.close()
         rx.close()
+
+
+def test_long_statustext_chunks_reassemble_and_end_unambiguously():
+    """A text over 50 bytes goes out in chunks of one id; a receiver knows the last chunk by its
+    NUL padding, so a text filling its last chunk exactly is followed by an empty chunk."""
+    from types import SimpleNamespace
+
+    from autopilot.mavlink.server import MavlinkServer
+
+    sent = []
+    stub = SimpleNamespace(_st_window=(0.0, 0), _st_ident=0, vehicle=SimpleNamespace(flight_log=None))
+    stub.broadcast = sent.append
+    for text in ("short", "x" * 100, "y" * 120):
+        MavlinkServer.statustext(stub, "info", text)
+    assert [(m.id, m.chunk_seq, len(m.text)) for m in sent] == [
+        (0, 0, 5),
+        (1, 0, 50),
+        (1, 1, 50),
+        (1, 2, 0),  # the empty closing chunk
+        (2, 0, 50),
+        (2, 1, 50),
+        (2, 2, 20),
+    ]
+    whole = [m.text.decode() if isinstance(m.text, bytes) else m.text for m in sent if m.id == 2]
+    assert "".join(whole) == "y" * 120

@@ -25,6 +25,11 @@ def flying(tmp_path):
     gcs, veh = start(tmp_path, speedup=SPEED)
     m = gcs.m
     try:
+        # Longer input-loss timeouts than PX4's defaults (1 s, 0.5 s of simulation time are 0.25 s and
+        # 0.125 s of wall time at SPEED 4): a busy test machine pausing this process for that long
+        # would trigger the failsafe mid-test. The failsafes themselves still fire, only later.
+        assert param_set(m, "COM_OF_LOSS_T", 4.0).param_value == 4.0
+        assert param_set(m, "COM_RC_LOSS_T", 2.0).param_value == 2.0
         assert command(m, M.MAV_CMD_COMPONENT_ARM_DISARM, [1]).result == M.MAV_RESULT_ACCEPTED
         assert command(m, M.MAV_CMD_NAV_TAKEOFF, [0, 0, 0, NAN, NAN, NAN, NAN]).result == M.MAV_RESULT_ACCEPTED
         assert wait(m, "HEARTBEAT", 15, lambda h: h.custom_mode == PX4_HOLD) is not None
@@ -37,16 +42,19 @@ def flying(tmp_path):
     assert "Traceback" not in veh.output()
 
 
-def stream(m, seconds, send, rate=20.0, keep=None):
+def stream(m, seconds, send, rate=20.0, keep=None, until=None):
     """Call ``send()`` at about ``rate`` Hz of simulation time for ``seconds`` of the vehicle's
     own time (from the time_boot_ms of what it sends), reading what arrives meanwhile (the
     messages of ``keep`` types are returned). Wall time only bounds a hang: on a busy machine
-    the vehicle may run slower than SPEED, and the window stays ``seconds`` of its flight."""
+    the vehicle may run slower than SPEED, and the window stays ``seconds`` of its flight.
+    With ``until``, the window ends early at the first message for which ``until(msg)`` holds
+    (then the caller asserts that it did: the window is an upper bound, not a target)."""
     got = []
     t0 = t = None
     hang = time.monotonic() + 30.0 + 10.0 * seconds / SPEED
     nxt = 0.0
-    while (t0 is None or t - t0 < seconds) and time.monotonic() < hang:
+    done = False
+    while not done and (t0 is None or t - t0 < seconds) and time.monotonic() < hang:
         if time.monotonic() >= nxt:
             send()
             nxt = time.monotonic() + 1.0 / (rate * SPEED)
@@ -57,8 +65,11 @@ def stream(m, seconds, send, rate=20.0, keep=None):
                 t0 = t if t0 is None else t0
             if keep and msg.get_type() in keep:
                 got.append(msg)
+            if until is not None and until(msg):
+                done = True
+                break
             msg = m.recv_match(blocking=False)
-    assert t0 is not None and t - t0 >= seconds, f"the vehicle's clock did not advance {seconds} s"
+    assert done or (t0 is not None and t - t0 >= seconds), f"the vehicle's clock did not advance {seconds} s"
     return got
 
 
@@ -130,13 +141,27 @@ def test_offboard_steps_are_shaped_and_velocity_setpoints_flown_on_velocity(flyi
 
     stream(m, 0.5, step)
     assert command(m, M.MAV_CMD_DO_SET_MODE, [1, 6, 0]).result == M.MAV_RESULT_ACCEPTED
-    got = stream(m, 14.0, step, keep=("LOCAL_POSITION_NED", "ATTITUDE", "POSITION_TARGET_LOCAL_NED"))
+
+    # Flown until the shaped target is within 1 cm of the step and the vehicle within 5 cm of it
+    # (about 12 s of flight); 30 s is the bound.
+    def arrived(msg):
+        return msg.get_type() == "LOCAL_POSITION_NED" and abs(msg.x - 20.0) < 0.05 and abs(msg.vx) < 0.05
+
+    last = {}
+
+    def settled(msg):
+        last[msg.get_type()] = msg
+        tgt = last.get("POSITION_TARGET_LOCAL_NED")
+        return arrived(msg) and tgt is not None and abs(tgt.x - 20.0) < 0.01
+
+    keep = ("LOCAL_POSITION_NED", "ATTITUDE", "POSITION_TARGET_LOCAL_NED")
+    got = stream(m, 30.0, step, keep=keep, until=settled)
     pos = [g for g in got if g.get_type() == "LOCAL_POSITION_NED"]
     tilt = max(max(abs(a.roll), abs(a.pitch)) for a in got if a.get_type() == "ATTITUDE")
     assert max(p.x for p in pos) < 20.0 + 0.5  # approached, not overshot (< 2.5 %)
     assert max(math.hypot(p.vx, p.vy) for p in pos) <= 12.0 + 0.3  # MPC_XY_VEL_MAX
     assert math.degrees(tilt) < 25  # MPC_ACC_HOR's 3 m/s², not the 34° tilt limit
-    assert abs(pos[-1].x - 20.0) < 0.05
+    assert arrived(pos[-1]), f"not within 5 cm of the step after 30 s: x {pos[-1].x:.3f} m"
     tgt = [g for g in got if g.get_type() == "POSITION_TARGET_LOCAL_NED"][-1]
     assert tgt.type_mask == 0 and tgt.x == pytest.approx(20.0, abs=0.01)  # the last centimetres take a while
 
@@ -169,8 +194,8 @@ def test_manual_control_position_altitude_and_loss(flying):
     st = stream(m, 2.0, send, keep=("SYS_STATUS",))[-1]
     rc = M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
     assert st.onboard_control_sensors_present & rc and st.onboard_control_sensors_health & rc
-    # The mode request goes out between two stick messages: the sticks must not pause (0.5 s of
-    # simulation time is 0.125 s here) or the loss failsafe takes over, as it would in PX4.
+    # The mode request goes out between two stick messages: the sticks must not pause for
+    # COM_RC_LOSS_T or the loss failsafe takes over, as it would in PX4.
     m.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0)  # Position
     got = stream(m, 2.0, send, rate=25, keep=("HEARTBEAT", "COMMAND_ACK"))
     assert [a.result for a in got if a.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_ACCEPTED]

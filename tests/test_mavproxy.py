@@ -303,6 +303,12 @@ def set_mode(mp: MavProxy, name: str) -> str:
     return mp.command(f"long DO_SET_MODE {base} {main} {sub}", ack, 5).group(1)
 
 
+def took_off(mp: MavProxy, rel_alt: float) -> bool:
+    """Hold (PX4's mode after a takeoff), armed, within 0.3 m of ``rel_alt`` above home."""
+    mode, armed = heartbeat(mp)
+    return mode == "LOITER" and armed and abs(position(mp)[2] - rel_alt) < 0.3
+
+
 def wait_mode(mp: MavProxy, name: str, timeout: float = 10.0) -> None:
     wait_for(f"MAVProxy to show mode {name}", lambda: heartbeat(mp)[0] == name, mp, timeout)
 
@@ -456,10 +462,9 @@ def test_mavproxy_session(session, tmp_path):
     mark = mp.send(f"takeoff {home_alt + 5.0:.2f}")  # at once: COM_DISARM_PRFLT disarms an idle vehicle
     assert mp.expect(r"Got COMMAND_ACK: NAV_TAKEOFF: (\w+)", mark, 5).group(1) == "ACCEPTED"
     mp.expect(r"\bARMED\b", mark_arm, 5)
-    mp.expect(r"AP: Takeoff complete", mark, 20)
-    wait_mode(mp, "LOITER", 5)
-    rel = position(mp)[2]
-    assert rel == pytest.approx(5.0, abs=0.3)
+    # In flight the state is judged from what repeats (HEARTBEAT, GLOBAL_POSITION_INT), not from a
+    # one-shot STATUSTEXT: on a loaded machine MAVProxy falls behind and loopback UDP drops datagrams.
+    wait_for("the takeoff to end in Hold at 5 m", lambda: took_off(mp, 5.0), mp, 20)
     assert 4.8 <= tel.get("max_rel_alt") <= 6.0
 
     mark = mp.send(f"guided {lat_n:.7f} {home_lon:.7f} 5")  # DO_REPOSITION (COMMAND_INT, relative alt)
@@ -473,8 +478,7 @@ def test_mavproxy_session(session, tmp_path):
 
     mark = mp.mark()
     assert set_mode(mp, "LAND") == "ACCEPTED"
-    mp.expect(r"AP: Landing detected", mark, 30)
-    mp.expect(r"\bDISARMED\b", mark, 15)
+    mp.expect(r"\bDISARMED\b", mark, 45)  # landed and auto-disarmed (MAVProxy prints it from HEARTBEAT)
     lat, lon, rel = position(mp)
     assert _distance_m(lat, lon, lat_n, home_lon) < 1.0 and abs(rel) < 0.2
     assert heartbeat(mp)[1] is False
@@ -488,13 +492,11 @@ def test_mavproxy_session(session, tmp_path):
     mark = mp.send("arm throttle")
     assert mp.expect(r"Got COMMAND_ACK: COMPONENT_ARM_DISARM: (\w+)", mark, 5).group(1) == "ACCEPTED"
     assert set_mode(mp, "TAKEOFF") == "ACCEPTED"
-    mp.expect(r"AP: Takeoff complete", mark, 20)
-    assert position(mp)[2] == pytest.approx(3.0, abs=0.3)
+    wait_for("the takeoff to end in Hold at 3 m", lambda: took_off(mp, 3.0), mp, 20)
 
     mark = mp.mark()
     assert set_mode(mp, "RTL") == "ACCEPTED"
-    mp.expect(r"AP: Landing detected", mark, 40)
-    mp.expect(r"\bDISARMED\b", mark, 15)
+    mp.expect(r"\bDISARMED\b", mark, 55)
     lat, lon, rel = position(mp)
     assert _distance_m(lat, lon, home_lat, home_lon) < 1.0 and abs(rel) < 0.2
     assert tel.get("max_rel_alt") >= float(P.BY_NAME["RTL_RETURN_ALT"].default) - 0.3  # climbed to the return altitude

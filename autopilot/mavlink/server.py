@@ -90,6 +90,7 @@ class MavlinkServer:
         self.gcs_heartbeat_t = None  # simulation time of the last ground-station heartbeat
         self.signing_active = False
         self._st_window = (0.0, 0)
+        self._st_ident = 0  # the last chunked STATUSTEXT's id (1..65535)
         self._refusal_said: dict[str, float] = {}  # what kind of input was last refused aloud, when
         self._dispatch = {
             "HEARTBEAT": self._heartbeat,
@@ -376,9 +377,11 @@ class MavlinkServer:
         if len(data) <= 50:
             self.broadcast(M.MAVLink_statustext_message(sev, data, 0, 0))
             return
-        ident = (int(now * 1000) % 65535) + 1
-        for i in range(0, len(data), 50):
-            self.broadcast(M.MAVLink_statustext_message(sev, data[i : i + 50], ident, i // 50))
+        self._st_ident = self._st_ident % 65535 + 1
+        # A receiver knows the last chunk by its NUL padding; a text that fills its last chunk
+        # exactly gets an empty one after it.
+        for i in range(0, len(data) + (len(data) % 50 == 0), 50):
+            self.broadcast(M.MAVLink_statustext_message(sev, data[i : i + 50], self._st_ident, i // 50))
 
     def pump(self) -> None:
         self.params.pump()
