@@ -25,6 +25,7 @@ UNITS = {
     105: ("mavlink", "MAVLink link", frozenset({OK, OFF, INTERMITTENT}), 1),
 }
 WORLD_UNITS = {"gyro", "accel", "mag", "baro", "gps", "motor"}
+SENSOR_UNITS = WORLD_UNITS - {"motor"}  # what only an estimator that reads sensors can feel
 
 
 def check(unit: int, ftype: int, instance: int) -> str:

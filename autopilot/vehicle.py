@@ -234,7 +234,10 @@ class Vehicle:
         self.failures_injected[name if instance == 0 else f"{name}{instance}"] = ftype
         if ftype == F.OK:
             self.failures_injected = {k: t for k, t in self.failures_injected.items() if t != F.OK}
-        return True, F.describe(unit, ftype, instance)
+        said = F.describe(unit, ftype, instance)
+        if name in F.SENSOR_UNITS and ftype != F.OK and int(self.params["EKF_TYPE"]) == 0:
+            said += " (flight unaffected: EKF_TYPE 0 flies on the true state; sensor telemetry and health show it)"
+        return True, said
 
     # ---- one step ------------------------------------------------------------------------
     def step(self) -> None:

@@ -181,3 +181,17 @@ def test_every_failure_type_of_every_sensor_in_flight(unit):
     assert v.health.ok({GYRO: "gyro", ACCEL: "accel", MAG: "mag", BARO: "baro", GPS: "gps"}[unit]), (
         "the sensor is healthy again after 'ok'"
     )
+
+
+def test_a_sensor_failure_in_the_paper_world_says_the_flight_is_unaffected():
+    """EKF_TYPE 0 flies on the true state: a GPS failure cannot move the vehicle, and says so
+    (a MAVSDK failure_injection user would otherwise see nothing happen); health still shows it."""
+    v = Vehicle(ParamStore(None))
+    assert v.set_param("SYS_FAILURE_EN", 1) == ""
+    airborne(v)
+    ok, said = v.inject_failure(GPS, OFF, 0)
+    assert ok and said.startswith("GPS off") and "flight unaffected: EKF_TYPE 0" in said
+    run(v, 3.0)
+    assert not v.health.sys_status()["GPS"]
+    assert v.commander.mode is Mode.LOITER and np.linalg.norm(v.core.truth[:3] - [0.0, 0.0, 5.0]) < 0.01
+    assert v.inject_failure(MOTOR, OFF, 2) == (True, "motor 2 off")  # the world's motors are felt: no note
