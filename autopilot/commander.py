@@ -94,6 +94,9 @@ class Commander:
         self._landed_time = 0.0
         self._took_off = False
         self._armed_at = 0.0
+        self.armed_at: float | None = None  # s: the last arming (kept after disarming)
+        self.takeoff_at: float | None = None  # s: when this arming's flight left the ground
+        self.landed_at: float | None = None  # s: this arming's last landing
         self.motion: Motion = Hold((0.0, 0.0, 0.0), 0.0)
         self.attitude: AttitudeSource | None = None  # set in the modes that fly attitude
         self.limits = shaping.limits_from_params(params)  # updated in place on a parameter change
@@ -185,6 +188,7 @@ class Commander:
         self.armed = True
         self._armed_at = self.t
         self._took_off = False
+        self.armed_at, self.takeoff_at, self.landed_at = self.t, None, None
         self.core.fault = ""
         if self.failsafes is not None:
             self.failsafes.on_arm()
@@ -199,10 +203,17 @@ class Commander:
             self.notify(WARNING, "Disarming denied: in air")
             return False, "in air"
         self.armed = False
+        self._flight_ended()
         self.core.cut()
         self.roi, self._roi_slew = None, None
         self.notify(INFO, f"Disarmed{(' (' + reason + ')') if reason else ''}")
         return True, "disarmed"
+
+    def _flight_ended(self) -> None:
+        """Disarmed: an arming that left the ground was a flight; PX4 counts it in COM_FLIGHT_UUID."""
+        if self._took_off:
+            self.params.values["COM_FLIGHT_UUID"] = (int(self.params["COM_FLIGHT_UUID"]) + 1) % 2**31
+            self.params.save()
 
     def set_mode(self, mode: Mode, force: bool = False):
         """Switch to ``mode``. Asking for the mode it is in changes nothing, as in PX4 (a Hold keeps
@@ -707,6 +718,8 @@ class Commander:
             if x[Z] > 2 * LANDED_Z and (self._wants_up() or x[VZ] > LANDED_SPEED):
                 self.landed = False
                 self._took_off = True
+                if self.takeoff_at is None:
+                    self.takeoff_at = self.t
         elif on_ground:
             if self._landed_since == 0.0:
                 self._landed_since = self.t
@@ -714,6 +727,7 @@ class Commander:
                 self.landed = True
                 self._landed_since = 0.0
                 self._landed_time = self.t
+                self.landed_at = self.t
                 self.notify(INFO, "Landing detected")
         else:
             self._landed_since = 0.0
@@ -792,3 +806,4 @@ class Commander:
         if not ok and self.armed:
             self.notify(CRITICAL, f"Emergency: {self.core.fault}: motors cut")
             self.armed = False
+            self._flight_ended()

@@ -205,6 +205,16 @@ TABLE: tuple[Param, ...] = (
     ),
     _f("COM_OF_LOSS_T", "s", 0.1, 60.0, 1.0, "Offboard setpoint timeout (simulation time) before holding.", "nav"),
     _f("COM_DISARM_LAND", "s", 0.0, 60.0, 2.0, "Disarm this long after landing (0 = at once).", "nav"),
+    _i(
+        "COM_FLIGHT_UUID",
+        "",
+        0,
+        2147483647,
+        0,
+        "Flight counter, as PX4's: the next flight's number, raised at each disarm after a flight "
+        "(FLIGHT_INFORMATION's flight_uuid); kept in the parameter file.",
+        "nav",
+    ),
     _f(
         "COM_DISARM_PRFLT",
         "s",

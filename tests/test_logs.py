@@ -217,8 +217,10 @@ def test_log_protocol_answers_as_px4(tmp_path):
     assert (e.id, e.num_logs, e.last_log_num, e.size) == (0, 0, 0, 0)
     folder.mkdir()
     blobs = [os.urandom(n) for n in (1000, 2 * CHUNK, 5)]
-    for i, b in enumerate(blobs):
-        (folder / f"log_{i + 1:04d}_x.ulg").write_bytes(b)
+    names = ["log_0001_2026-12-17_16-06-34.ulg", "log_0002_2026-12-17_16-08-24.ulg", "log_0003_x.ulg"]
+    for name, b in zip(names, blobs, strict=True):
+        (folder / name).write_bytes(b)
+    os.utime(folder / names[2], (1_700_000_000, 1_700_000_000))
     (folder / "notes.txt").write_text("not a log")
     entries = _ask(svc, link, M.MAVLink_log_request_list_message(1, 1, 0, 0xFFFF))
     assert [(e.id, e.num_logs, e.last_log_num, e.size) for e in entries] == [
@@ -226,7 +228,9 @@ def test_log_protocol_answers_as_px4(tmp_path):
         (1, 3, 2, 180),
         (2, 3, 2, 5),
     ]
-    assert all(e.time_utc > 0 for e in entries)
+    # Dated by the start time in the name (UTC), as PX4 dates a log by its path (a copied file's
+    # mtime would be the copy's); the mtime only for a name without a date.
+    assert [e.time_utc for e in entries] == [1797523594, 1797523704, 1_700_000_000]
     # One entry asked for; a range past the end is clamped to the last log, as PX4 does.
     assert [e.id for e in _ask(svc, link, M.MAVLink_log_request_list_message(1, 1, 1, 1))] == [1]
     assert [e.id for e in _ask(svc, link, M.MAVLink_log_request_list_message(1, 1, 9, 12))] == [2]

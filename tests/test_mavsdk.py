@@ -392,6 +392,14 @@ def test_action_takeoff_goto_land(tmp_path):
         assert _distance_m(pos.latitude_deg, pos.longitude_deg, lat, lon) < 0.5  # landed where it was
         await wait_until(d.telemetry.subscribe_armed(), lambda a: not a, 15, "auto-disarm after landing")
         assert not await d.telemetry.in_air()
+        # The info plugin asks for FLIGHT_INFORMATION again after a disarm: one flight counted.
+        from mavsdk.asyncio.plugins.info import InfoAsync
+
+        info = InfoAsync(d.system)
+        try:
+            await wait_until(info.subscribe_flight_information(), lambda f: f.flight_uid == 1, 10, "flight number 1")
+        finally:
+            info.destroy()
 
     run(body, tmp_path, timeout=120)
 

@@ -230,10 +230,20 @@ def wp(m, seq, north, east, alt, cmd=M.MAV_CMD_NAV_WAYPOINT, p1=0.0):
     )
 
 
+def flight_information(m):
+    assert command(m, M.MAV_CMD_REQUEST_MESSAGE, [M.MAVLINK_MSG_ID_FLIGHT_INFORMATION]).result == 0
+    return wait(m, "FLIGHT_INFORMATION", 3)
+
+
 @pytest.mark.parametrize("vehicle", [4.0], indirect=True)
 def test_flight_offboard_switch_mission_return(vehicle):
     m, veh = vehicle
     speed = 4.0
+    # The offboard-loss timeout raised from 1 s of simulation time (0.25 s of wall time here), so
+    # that a busy test machine pausing this script cannot end Offboard early; it still ends it.
+    assert param_set(m, "COM_OF_LOSS_T", 3.0).param_value == 3.0
+    info = flight_information(m)  # nothing has happened yet: all 0, flight number 0
+    assert (info.arming_time_utc, info.takeoff_time_utc, info.landing_time, info.flight_uuid) == (0, 0, 0, 0)
     # Offboard is refused without a setpoint stream; arming works on the ground.
     assert command(m, M.MAV_CMD_DO_SET_MODE, [1, 6, 0]).result == M.MAV_RESULT_DENIED
     assert command(m, M.MAV_CMD_COMPONENT_ARM_DISARM, [1]).result == M.MAV_RESULT_ACCEPTED
@@ -242,6 +252,9 @@ def test_flight_offboard_switch_mission_return(vehicle):
     assert wait(m, "EXTENDED_SYS_STATE", 10, lambda e: e.landed_state == M.MAV_LANDED_STATE_IN_AIR) is not None
     assert wait(m, "HEARTBEAT", 15, lambda h: h.custom_mode == PX4_HOLD) is not None
     assert wait_position(m, 0, 0, -2.5, 0.1, 10) is not None
+    info = flight_information(m)  # times since boot, whatever the field names say
+    assert 0 < info.arming_time_utc < info.takeoff_time_utc < info.time_boot_ms * 1000
+    assert (info.landing_time, info.flight_uuid) == (0, 0)
 
     # Offboard: setpoints already streaming (20 Hz of simulation time), then the mode switch.
     target = (3.0, 2.0, -3.0)
@@ -275,8 +288,8 @@ def test_flight_offboard_switch_mission_return(vehicle):
         stream(0.5)
         assert worst < 0.3
 
-    # The stream stops: the vehicle holds (simulation-time timeout COM_OF_LOSS_T = 1 s).
-    assert wait(m, "STATUSTEXT", 3, lambda s: "Offboard setpoints lost" in s.text) is not None
+    # The stream stops: the vehicle holds (simulation-time timeout COM_OF_LOSS_T, 3 s here).
+    assert wait(m, "STATUSTEXT", 4, lambda s: "Offboard setpoints lost" in s.text) is not None
     assert wait(m, "HEARTBEAT", 3, lambda h: h.custom_mode == PX4_HOLD) is not None
 
     # A go-to by COMMAND_INT DO_REPOSITION (QGroundControl's), relative altitude.
@@ -312,6 +325,11 @@ def test_flight_offboard_switch_mission_return(vehicle):
     p = wait(m, "LOCAL_POSITION_NED", 2)
     assert math.hypot(p.x, p.y) < 0.3 and abs(p.z) < 0.05
     assert wait(m, "EXTENDED_SYS_STATE", 3).landed_state == M.MAV_LANDED_STATE_ON_GROUND
+    # A flight: landed after its takeoff, and counted on the disarm (PX4's COM_FLIGHT_UUID).
+    after = flight_information(m)
+    assert after.arming_time_utc == info.arming_time_utc and after.takeoff_time_utc == info.takeoff_time_utc
+    assert info.takeoff_time_utc / 1000 < after.landing_time < after.time_boot_ms
+    assert after.flight_uuid == 1
 
 
 def test_bad_input_changes_nothing_and_the_vehicle_survives(vehicle):

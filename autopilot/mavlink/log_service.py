@@ -20,7 +20,9 @@ per loop pass, so that a download never delays a control step.
 
 from __future__ import annotations
 
+import calendar
 import os
+import re
 import time
 
 from .dialect import mavlink as M
@@ -28,6 +30,7 @@ from .dialect import mavlink as M
 BATCH = 32  # LOG_ENTRY / LOG_DATA messages per loop pass (≈ 2.9 kB: ≈ 0.6 MB/s at 200 passes/s)
 BUDGET_S = 0.001  # wall time per loop pass spent sending
 CHUNK = 90  # LOG_DATA payload
+_STAMP = re.compile(r"_(\d{4}-\d\d-\d\d_\d\d-\d\d-\d\d)\.ulg$")
 IDLE, LISTING, SENDING = "idle", "listing", "sending"
 
 
@@ -49,7 +52,9 @@ class LogService:
         return None if log is None else log.directory
 
     def scan(self) -> list[tuple[str, int, int]]:
-        """The logs in the folder, oldest first: (path, size, mtime)."""
+        """The logs in the folder, oldest first: (path, size, time_utc). time_utc is the start
+        time in the name (``log_NNNN_YYYY-MM-DD_HH-MM-SS.ulg``, UTC), as PX4 dates a log by its
+        path; the file's mtime (when it was last written) for a name without one."""
         folder = self.directory
         out = []
         try:
@@ -62,7 +67,7 @@ class LogService:
                 st = os.stat(path)
             except OSError:
                 continue
-            out.append((path, min(st.st_size, 0xFFFFFFFF), int(st.st_mtime)))
+            out.append((path, min(st.st_size, 0xFFFFFFFF), _start_time(name, st.st_mtime)))
         return out
 
     def handle(self, link, peer, msg) -> None:
@@ -174,3 +179,13 @@ class LogService:
         self.remaining -= len(data)
         if len(data) < CHUNK or self.remaining == 0:
             self.state = IDLE
+
+
+def _start_time(name: str, mtime: float) -> int:
+    m = _STAMP.search(name)
+    if m:
+        try:
+            return calendar.timegm(time.strptime(m.group(1), "%Y-%m-%d_%H-%M-%S"))
+        except ValueError:
+            pass
+    return int(mtime)

@@ -27,6 +27,7 @@ from .status import (
     BatteryStatus,
     CurrentMode,
     ExtendedSysState,
+    FlightInformation,
     Heartbeat,
     MissionCurrent,
     OrbitExecutionStatus,
@@ -68,6 +69,7 @@ STREAMS = [
     ActuatorOutputStatus(),
     EscStatus(),
     OrbitExecutionStatus(),
+    FlightInformation(),
 ]
 BY_ID = {s.msg_id: s for s in STREAMS}
 

@@ -187,3 +187,23 @@ class OrbitExecutionStatus(Stream):
             int(round(lon * 1e7)),
             v.home.local_z_to_amsl(spec.z),
         )
+
+
+class FlightInformation(Stream):
+    """FLIGHT_INFORMATION, on request (MAVSDK's info plugin asks for it every second until it
+    has it, and again after each disarm). As the message defines them, whatever the field
+    names say: the last arming, this arming's takeoff (µs) and landing (ms), all since boot
+    and 0 until they happen (takeoff and landing reset on arming); ``flight_uuid`` the flight
+    number, PX4's ``COM_FLIGHT_UUID``."""
+
+    name, msg_id, rates = "FLIGHT_INFORMATION", M.MAVLINK_MSG_ID_FLIGHT_INFORMATION, (0.0, 0.0)
+
+    def build(self, v):
+        c = v.commander
+
+        def us(t):
+            return 0 if t is None else int(t * 1e6)
+
+        landing = 0 if c.landed_at is None else int(c.landed_at * 1000) & 0xFFFFFFFF
+        uuid = int(v.params["COM_FLIGHT_UUID"])
+        return M.MAVLink_flight_information_message(v.time_boot_ms, us(c.armed_at), us(c.takeoff_at), uuid, landing)
