@@ -294,6 +294,11 @@ def test_connect_telemetry_params(tmp_path):
         landed = await wait_until(d.telemetry.subscribe_landed_state(), lambda s: True, 10, "landed state")
         assert landed == LandedState.ON_GROUND
         assert await wait_until(d.telemetry.subscribe_in_air(), lambda a: True, 10, "in air") is False
+        origin = await d.telemetry.get_gps_global_origin()  # REQUEST_MESSAGE GPS_GLOBAL_ORIGIN
+        assert _distance_m(origin.latitude_deg, origin.longitude_deg, HOME_LAT, HOME_LON) < 0.1
+        assert abs(origin.altitude_m - HOME_ALT) < 0.01
+        alt = await wait_until(d.telemetry.subscribe_altitude(), lambda a: True, 10, "ALTITUDE")
+        assert abs(alt.altitude_amsl_m - HOME_ALT) < 0.2 and abs(alt.altitude_relative_m) < 0.2
 
         # Parameters: ints byte-wise (MAV_PARAM_TYPE_INT32), floats as floats.
         p = d.param

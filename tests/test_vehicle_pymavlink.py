@@ -78,6 +78,13 @@ def test_identity_streams_and_requests(vehicle):
     assert command(m, M.MAV_CMD_REQUEST_MESSAGE, [M.MAVLINK_MSG_ID_HOME_POSITION]).result == M.MAV_RESULT_ACCEPTED
     home = wait(m, "HOME_POSITION", 3)
     assert home.latitude == pytest.approx(473977420, abs=2) and home.altitude == 488000
+    # The local frame's origin (here home), as MAVSDK's get_gps_global_origin asks for it.
+    assert command(m, M.MAV_CMD_REQUEST_MESSAGE, [M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN]).result == 0
+    origin = wait(m, "GPS_GLOBAL_ORIGIN", 3)
+    assert (origin.latitude, origin.longitude, origin.altitude) == (home.latitude, home.longitude, 488000)
+    alt = wait(m, "ALTITUDE", 3)  # on the ground at home: 488 m AMSL, 0 above home and terrain
+    assert alt.altitude_amsl == pytest.approx(488.0, abs=0.01) and abs(alt.altitude_relative) < 0.01
+    assert abs(alt.altitude_terrain) < 0.01 and math.isnan(alt.bottom_clearance)
 
     for name in (
         "SYS_STATUS",

@@ -16,9 +16,11 @@ from ..dialect import mavlink as M
 from .estimator import EstimatorStatus, HilStateQuaternion, Odometry
 from .sensors import GpsRawInt, HighresImu, ScaledImu, ScaledPressure, Vibration
 from .state import (
+    Altitude,
     Attitude,
     AttitudeQuaternion,
     GlobalPositionInt,
+    GpsGlobalOrigin,
     HomePosition,
     LocalPositionNed,
     VfrHud,
@@ -47,6 +49,8 @@ STREAMS = [
     AttitudeQuaternion(),
     LocalPositionNed(),
     GlobalPositionInt(),
+    Altitude(),
+    GpsGlobalOrigin(),
     GpsRawInt(),
     HomePosition(),
     ExtendedSysState(),

@@ -63,6 +63,34 @@ class GlobalPositionInt(Stream):
         )
 
 
+class Altitude(Stream):
+    """ALTITUDE, PX4's 1 Hz (10 Hz to APIs): the estimate's height, AMSL, in the local frame (up)
+    and above home; terrain is the flat ground at home's altitude, so the height above it is
+    the relative one; no range sensor, so no bottom clearance (NaN)."""
+
+    name, msg_id, rates = "ALTITUDE", M.MAVLINK_MSG_ID_ALTITUDE, (1.0, 10.0)
+
+    def build(self, v):
+        z = float(v.core.est[Z])
+        amsl = v.home.local_z_to_amsl(z)
+        rel = z - v.home.home_local()[2]
+        return M.MAVLink_altitude_message(v.time_usec, amsl, amsl, z, rel, rel, math.nan)
+
+
+class GpsGlobalOrigin(Stream):
+    """GPS_GLOBAL_ORIGIN, PX4's 0.1 Hz (1 Hz to APIs) and on request (MAVSDK's
+    ``get_gps_global_origin``): where the local frame's origin is, degE7 and mm AMSL."""
+
+    name, msg_id, rates = "GPS_GLOBAL_ORIGIN", M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN, (0.1, 1.0)
+
+    def build(self, v):
+        lat, lon = v.home.to_global(0.0, 0.0)
+        alt = v.home.local_z_to_amsl(0.0)
+        return M.MAVLink_gps_global_origin_message(
+            int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)), v.time_usec
+        )
+
+
 class HomePosition(Stream):
     name, msg_id, rates = "HOME_POSITION", M.MAVLINK_MSG_ID_HOME_POSITION, (0.5, 0.5)
 
