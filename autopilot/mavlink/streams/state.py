@@ -64,11 +64,13 @@ class GlobalPositionInt(Stream):
 
 
 class Altitude(Stream):
-    """ALTITUDE, PX4's 1 Hz (10 Hz to APIs): the estimate's height, AMSL, in the local frame (up)
-    and above home; terrain is the flat ground at home's altitude, so the height above it is
-    the relative one; no range sensor, so no bottom clearance (NaN)."""
+    """ALTITUDE: the estimate's height, AMSL, in the local frame (up) and above home; terrain is
+    the flat ground at home's altitude, so the height above it is the relative one; no range
+    sensor, so no bottom clearance (NaN). 10 Hz on both links (PX4: 1 Hz to ground stations):
+    once QGroundControl has an ALTITUDE it shows its altitudes from it alone, and its fly view
+    refreshes at 10 Hz."""
 
-    name, msg_id, rates = "ALTITUDE", M.MAVLINK_MSG_ID_ALTITUDE, (1.0, 10.0)
+    name, msg_id, rates = "ALTITUDE", M.MAVLINK_MSG_ID_ALTITUDE, (10.0, 10.0)
 
     def build(self, v):
         z = float(v.core.est[Z])
