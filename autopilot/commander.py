@@ -307,7 +307,7 @@ class Commander:
         self.attitude = None
         self.motion = self._after_braking(
             lambda t: LineMove(
-                self._ref_pos(), tgt, self.cruise, self._acc(), t, self._ref_yaw(), yaw, self._yaw_rate()
+                self._ref_pos(), tgt, self.cruise, self._acc(), t, self._ref_yaw(), yaw, self._yaw_rate(), self._jerk()
             )
         )
         if prev is not Mode.LOITER:
@@ -385,7 +385,9 @@ class Commander:
                 px, py, pz = self._ref_pos()
                 tx, ty, tz = circle_point_nearest(spec, px, py)
                 face = math.atan2(spec.cy - ty, spec.cx - tx)
-                return LineMove((px, py, pz), (tx, ty, tz), self.cruise, acc, t0, self._ref_yaw(), face, rate)
+                return LineMove(
+                    (px, py, pz), (tx, ty, tz), self.cruise, acc, t0, self._ref_yaw(), face, rate, self._jerk()
+                )
 
             self.motion = Orbit(
                 spec, self._after_braking(approach), t, yaw, tangential, rate, stick_yaw_rate=self._stick_yaw_rate
@@ -521,7 +523,15 @@ class Commander:
     def goto(self, target, yaw, t):
         def make(t):
             return LineMove(
-                self._ref_pos(), target, self.cruise, self._acc(), t, self._ref_yaw(), yaw, self._yaw_rate()
+                self._ref_pos(),
+                target,
+                self.cruise,
+                self._acc(),
+                t,
+                self._ref_yaw(),
+                yaw,
+                self._yaw_rate(),
+                self._jerk(),
             )
 
         return self._after_braking(make)
@@ -531,7 +541,15 @@ class Commander:
             x, y, z = self._ref_pos()
             v = float(self.params["MPC_Z_VEL_UP"])
             return LineMove(
-                (x, y, max(z, 0.0)), (x, y, alt), v, self._acc(), t, self._ref_yaw(), None, self._yaw_rate()
+                (x, y, max(z, 0.0)),
+                (x, y, alt),
+                v,
+                self._acc(),
+                t,
+                self._ref_yaw(),
+                None,
+                self._yaw_rate(),
+                self._jerk(),
             )
 
         return self._after_braking(make)
@@ -541,7 +559,9 @@ class Commander:
             x, y, z = self._ref_pos()
             # Aim below the ground: the descent ends on contact, and the landed detector takes over.
             v = float(self.params["MPC_LAND_SPEED"])
-            return LineMove((x, y, z), (x, y, -1.0), v, self._acc(), t, self._ref_yaw(), None, self._yaw_rate())
+            return LineMove(
+                (x, y, z), (x, y, -1.0), v, self._acc(), t, self._ref_yaw(), None, self._yaw_rate(), self._jerk()
+            )
 
         return self._after_braking(make)
 
@@ -575,7 +595,10 @@ class Commander:
 
     # ---- internals ----------------------------------------------------------------
     def _acc(self) -> float:
-        return float(self.params["MPC_ACC_HOR"])
+        return shaping.horizontal_accel_limit(self.params)
+
+    def _jerk(self) -> float:
+        return float(self.params["MPC_JERK_AUTO"])
 
     def _yaw_rate(self) -> float:
         return math.radians(float(self.params["MPC_YAWRAUTO_MAX"]))
@@ -679,12 +702,16 @@ class Commander:
         yaw, rate = self._ref_yaw(), self._yaw_rate()
         if self.rtl_phase == "" and z < ret - 0.2:
             self.rtl_phase = "climb"
-            return LineMove((x, y, z), (x, y, ret), float(self.params["MPC_Z_VEL_UP"]), self._acc(), t, yaw, None, rate)
+            up = float(self.params["MPC_Z_VEL_UP"])
+            return LineMove((x, y, z), (x, y, ret), up, self._acc(), t, yaw, None, rate, self._jerk())
         if self.rtl_phase in ("", "climb") and math.hypot(x - hx, y - hy) > 0.5:
             self.rtl_phase = "return"
-            return LineMove((x, y, z), (hx, hy, z), self.cruise, self._acc(), t, yaw, None, rate)
+            return LineMove((x, y, z), (hx, hy, z), self.cruise, self._acc(), t, yaw, None, rate, self._jerk())
+        # Land at home, as PX4's RTL does: from the reference (at home after the return leg), not
+        # from wherever the vehicle is (start_land brakes and lands there, a Land command's meaning).
         self.rtl_phase = "land"
-        return self.start_land(t)
+        v = float(self.params["MPC_LAND_SPEED"])
+        return LineMove((x, y, z), (hx, hy, -1.0), v, self._acc(), t, yaw, None, rate, self._jerk())
 
     def _wants_up(self) -> bool:
         """Is the flight logic asking to leave (or stay off) the ground?"""

@@ -160,11 +160,13 @@ class Then(Motion):
 
 
 class LineMove(Motion):
-    """Straight line from ``start`` to ``end`` with a trapezoidal speed profile.
+    """Straight line from ``start`` to ``end``, rest to rest, on a jerk-limited speed profile.
 
-    ``speed`` (m/s) and ``accel`` (m/s²) limit the profile; the velocity and acceleration
-    of the reference are exact derivatives of its position. ``yaw_rate`` (rad/s) turns
-    the heading to ``yaw1`` on the way.
+    ``speed`` (m/s), ``accel`` (m/s²) and ``jerk`` (m/s³, PX4's ``MPC_JERK_AUTO``; ``inf``: a
+    trapezoid) limit the profile; the velocity and acceleration of the reference are exact
+    derivatives of its position, and the acceleration is continuous when ``jerk`` is finite
+    (a step in it is a step in the attitude the laws are asked for, which an acceleration
+    feed-forward passes on at once). ``yaw_rate`` (rad/s) turns the heading to ``yaw1``.
     """
 
     def __init__(
@@ -177,6 +179,7 @@ class LineMove(Motion):
         yaw0: float,
         yaw1: float | None = None,
         yaw_rate: float = 1.0,
+        jerk: float = math.inf,
     ):
         self.start = tuple(float(v) for v in start)
         self.end = tuple(float(v) for v in end)
@@ -185,28 +188,62 @@ class LineMove(Motion):
         self.dir = tuple(v / self.length for v in d) if self.length > 1e-9 else (0.0, 0.0, 0.0)
         self.t0 = t0
         speed, accel = max(speed, 1e-3), max(accel, 1e-3)
-        t_acc = speed / accel
-        if self.length < speed * t_acc:  # triangular profile
-            t_acc = math.sqrt(self.length / accel)
-            speed = accel * t_acc
-        self.vmax, self.acc, self.t_acc = speed, accel, t_acc
-        self.t_cruise = (self.length - speed * t_acc) / speed if speed > 0 else 0.0
-        self.duration = 2 * t_acc + max(self.t_cruise, 0.0)
+        self.jerk = max(jerk, 1e-3)
+        if self.length <= 1e-9:
+            speed = 0.0
+        elif speed * self._ramp(speed, accel)[3] > self.length:  # the speed is never reached: find the top
+            lo, hi = 0.0, speed
+            for _ in range(60):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if mid * self._ramp(mid, accel)[3] <= self.length else (lo, mid)
+            speed = lo
+        self.vmax = speed
+        self.t_jerk, self.a_peak, self.t_mid, self.t_acc = self._ramp(speed, accel)
+        self.t_cruise = max(0.0, (self.length - speed * self.t_acc) / speed) if speed > 0 else 0.0
+        self.duration = 2 * self.t_acc + self.t_cruise
         self.yaw = YawTurn(yaw0, yaw0 if yaw1 is None else yaw1, t0, yaw_rate)
 
-    def _profile(self, tau: float) -> tuple[float, float, float]:
-        a, ta, v = self.acc, self.t_acc, self.vmax
+    def _ramp(self, v: float, a: float) -> tuple[float, float, float, float]:
+        """From rest to ``v``: jerk time, peak acceleration, time at the peak, whole duration."""
+        if v <= 0.0:
+            return 0.0, a, 0.0, 0.0
+        if math.isinf(self.jerk):
+            return 0.0, a, v / a, v / a
+        if v * self.jerk >= a * a:  # the acceleration limit is reached
+            tj = a / self.jerk
+            return tj, a, v / a - tj, v / a + tj
+        tj = math.sqrt(v / self.jerk)
+        return tj, self.jerk * tj, 0.0, 2.0 * tj
+
+    def _speed_up(self, tau: float) -> tuple[float, float, float]:
+        """Distance, speed and acceleration ``tau`` s into the ramp from rest to ``vmax``."""
+        j, tj, ap, tm = self.jerk, self.t_jerk, self.a_peak, self.t_mid
         if tau <= 0.0:
             return 0.0, 0.0, 0.0
-        if tau < ta:
-            return 0.5 * a * tau * tau, a * tau, a
-        tc = self.t_cruise
-        if tau < ta + tc:
-            return 0.5 * a * ta * ta + v * (tau - ta), v, 0.0
-        td = tau - ta - tc
-        if td < ta:
-            return 0.5 * a * ta * ta + v * tc + v * td - 0.5 * a * td * td, v - a * td, -a
-        return self.length, 0.0, 0.0
+        if tau < tj:
+            return j * tau**3 / 6.0, 0.5 * j * tau * tau, j * tau
+        v1 = 0.5 * ap * tj
+        s1 = ap * tj * tj / 6.0
+        if tau < tj + tm:
+            u = tau - tj
+            return s1 + v1 * u + 0.5 * ap * u * u, v1 + ap * u, ap
+        v2, s2 = v1 + ap * tm, s1 + v1 * tm + 0.5 * ap * tm * tm
+        w = min(tau - tj - tm, tj)
+        if math.isinf(j):  # a trapezoid: no jerk phases
+            return s2, v2, 0.0
+        return s2 + v2 * w + 0.5 * ap * w * w - j * w**3 / 6.0, v2 + ap * w - 0.5 * j * w * w, ap - j * w
+
+    def _profile(self, tau: float) -> tuple[float, float, float]:
+        if tau <= 0.0:
+            return 0.0, 0.0, 0.0
+        if tau >= self.duration:
+            return self.length, 0.0, 0.0
+        if tau < self.t_acc:
+            return self._speed_up(tau)
+        if tau < self.t_acc + self.t_cruise:
+            return 0.5 * self.vmax * self.t_acc + self.vmax * (tau - self.t_acc), self.vmax, 0.0
+        s, v, a = self._speed_up(self.duration - tau)  # braking is the ramp run backwards
+        return self.length - s, v, -a
 
     def fill(self, t, out, x):
         s, v, a = self._profile(t - self.t0)

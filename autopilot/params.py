@@ -69,7 +69,8 @@ TABLE: tuple[Param, ...] = (
         0.1,
         15.0,
         3.0,
-        "Horizontal acceleration limit of automatic moves and of offboard setpoint shaping (PX4's default).",
+        "Horizontal acceleration limit of automatic moves and of offboard setpoint shaping (PX4's default); "
+        "at most 70 % of what CTL_MAX_TILT allows (g·tan), which the vehicle can follow.",
         "shape",
     ),
     # Setpoint shaping (autopilot/shaping.py), PX4's names and defaults. None may be 0.
@@ -100,7 +101,8 @@ TABLE: tuple[Param, ...] = (
         0.1,
         80.0,
         4.0,
-        "Jerk limit of the shaping (norm of the acceleration's change).",
+        "Jerk limit of the shaping (norm of the acceleration's change) and of the auto modes' straight legs "
+        "(go-to, takeoff, land, return, mission).",
         "shape",
     ),
     _f("MPC_YAWRAUTO_MAX", "deg/s", 1.0, 360.0, 60.0, "Yaw rate limit of shaped yaw and yaw-rate setpoints.", "shape"),

@@ -293,13 +293,24 @@ def _yaw_step(st, cmd, lim, x, dt):
             st[S_YAW] = wrap_pi(x[PSI] - YAW_LEASH)
 
 
+TILT_ACC_SHARE = 0.7  # of g·tan(CTL_MAX_TILT): the most a reference may accelerate horizontally
+
+
+def horizontal_accel_limit(p) -> float:
+    """``MPC_ACC_HOR``, but no more than ``TILT_ACC_SHARE`` of the acceleration the tilt limit
+    gives (g·tan ``CTL_MAX_TILT``): a reference the vehicle cannot follow leaves it behind and
+    then overshoots, and the rest of the tilt is what the laws need to correct errors. With the
+    defaults (3 m/s², 0.6 rad: 4.7 m/s²) the parameter applies as set."""
+    return min(float(p["MPC_ACC_HOR"]), TILT_ACC_SHARE * 9.81 * math.tan(float(p["CTL_MAX_TILT"])))
+
+
 def limits_from_params(p) -> np.ndarray:
     """The shaping limits (layout ``L_*``, SI) from parameter values (PX4 names; yaw in deg)."""
     lim = np.zeros(N_LIM)
     lim[L_VXY] = float(p["MPC_XY_VEL_MAX"])
     lim[L_VUP] = float(p["MPC_Z_VEL_MAX_UP"])
     lim[L_VDN] = float(p["MPC_Z_VEL_MAX_DN"])
-    lim[L_AXY] = float(p["MPC_ACC_HOR"])
+    lim[L_AXY] = horizontal_accel_limit(p)
     lim[L_AUP] = float(p["MPC_ACC_UP_MAX"])
     lim[L_ADN] = float(p["MPC_ACC_DOWN_MAX"])
     lim[L_JERK] = float(p["MPC_JERK_AUTO"])

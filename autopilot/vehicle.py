@@ -156,11 +156,22 @@ class Vehicle:
             self.battery.capacity_mah = float(self.params[name])
         elif name == "BAT_N_CELLS":
             self.battery.cells = int(self.params[name])
+        if name == "CTL_MAX_TILT":  # it also caps the references' horizontal acceleration
+            from .shaping import limits_from_params
+
+            self.commander.limits[:] = limits_from_params(self.params)
 
     def _apply_wind(self) -> None:
-        self.core.force[:] = frames.ned_to_enu(
-            float(self.params["SIM_WIND_N"]), float(self.params["SIM_WIND_E"]), float(self.params["SIM_WIND_D"])
-        )
+        n, e = float(self.params["SIM_WIND_N"]), float(self.params["SIM_WIND_E"])
+        self.core.force[:] = frames.ned_to_enu(n, e, float(self.params["SIM_WIND_D"]))
+        veh = self.core.vehicle
+        hold = veh.mass * veh.gravity * math.tan(float(self.params["CTL_MAX_TILT"]))
+        if math.hypot(n, e) > hold:  # allowed (a study may want it), but the pilot should know
+            self.commander.notify(
+                "warning",
+                f"Wind force {math.hypot(n, e):.1f} N exceeds the {hold:.1f} N that CTL_MAX_TILT can hold: "
+                "the vehicle will be blown away",
+            )
 
     def set_home(self, lat: float, lon: float, alt: float) -> None:
         self.home.set_home(lat, lon, alt)

@@ -305,3 +305,91 @@ def test_step_benchmark_goal():
     ]
     assert not bad, bad
     assert goal_met(rows) == {"shaped": True, "raw": True}
+
+
+# ---- the auto modes' straight legs -------------------------------------------------------------
+@pytest.mark.parametrize(
+    ("length", "speed", "accel", "jerk"),
+    [
+        (20.0, 5.0, 3.0, 4.0),
+        (0.3, 5.0, 3.0, 4.0),
+        (100.0, 12.0, 9.5, 4.0),
+        (5.0, 10.0, 2.0, 80.0),
+        (20.0, 5.0, 3.0, math.inf),
+    ],
+)
+def test_line_moves_are_jerk_limited_exact_and_end_at_rest(length, speed, accel, jerk):
+    """Go-to, takeoff, land, return and mission legs: position, velocity and acceleration are
+    exact derivatives of each other, within the speed, acceleration and jerk limits (MPC_JERK_AUTO;
+    an acceleration step is an attitude step, which an acceleration feed-forward passes on at
+    once), and the move ends where it was sent, at rest, without overshoot."""
+    from autopilot.motion import LineMove
+
+    m = LineMove((0.0, 0.0, 0.0), (length, 0.0, 0.0), speed, accel, 0.0, 0.0, jerk=jerk)
+    dt = 1e-3
+    ts = np.arange(0.0, m.duration + 0.5, dt)
+    out = np.zeros(11)
+    s, v, a = (np.empty(len(ts)) for _ in range(3))
+    for k, t in enumerate(ts):
+        m.fill(t, out, None)
+        s[k], v[k], a[k] = out[0], out[3], out[6]
+    assert s[-1] == pytest.approx(length, abs=1e-9) and v[-1] == 0.0 and a[-1] == 0.0 and m.done(ts[-1])
+    assert s.max() <= length + 1e-9 and v.min() >= -1e-12
+    assert v.max() <= speed + 1e-9 and np.abs(a).max() <= accel + 1e-9
+    assert np.max(np.abs(np.gradient(s, dt) - v)[2:-2]) < accel * dt
+    if math.isfinite(jerk):
+        assert np.max(np.abs(np.diff(a))) / dt <= jerk * (1 + 1e-6)
+        assert np.max(np.abs(np.gradient(v, dt) - a)[2:-2]) < jerk * dt
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_hard_auto_moves_with_acceleration_feed_forward_keep_the_tilt_limit(name):
+    """CTL_ACC_FF 1 with a large MPC_ACC_HOR: a fast go-to, a stop and a return ask for more
+    acceleration than 0.6 rad of tilt gives (g·tan 0.6 = 6.7 m/s²). The feed-forward attitude is
+    clamped to the limit with the rest of the law; before, LQR and LQI flew 57–79° and a Return
+    ended in the tilt failsafe."""
+    from autopilot.commander import Mode
+    from autopilot.params import ParamStore
+    from autopilot.vehicle import Vehicle
+
+    v = Vehicle(ParamStore(None))
+    for k, val in {"CTL_TYPE": by_name(name).kind, "CTL_ACC_FF": 1, "MPC_ACC_HOR": 12.0, "MPC_JERK_AUTO": 40.0}.items():
+        assert v.set_param(k, val) == "", k
+    c = v.commander
+    texts = []
+    c.notify = lambda sev, t: texts.append(t)
+    assert c.arm()[0] and c.takeoff(10.0)[0]
+    tilt = []
+
+    def fly(seconds):
+        for _ in range(int(seconds / v.core.dt)):
+            v.step()
+            tilt.append(max(abs(v.core.truth[6]), abs(v.core.truth[7])))
+
+    fly(14.0)
+    assert c.reposition((60.0, 0.0, 10.0), None, 12.0)[0]
+    fly(4.0)
+    assert c.set_mode(Mode.LOITER)[0]  # brake from speed
+    fly(6.0)
+    assert c.rtl()[0]
+    fly(40.0)
+    assert not c.armed and not any("Failsafe" in t or "Emergency" in t for t in texts), texts
+    assert math.hypot(v.core.truth[0], v.core.truth[1]) < 0.5
+    assert math.degrees(max(tilt)) < math.degrees(0.6) + 4.0, (name, math.degrees(max(tilt)))
+
+
+def test_a_wind_beyond_what_the_tilt_limit_can_hold_is_accepted_and_said():
+    """The paper world has no drag: a side force above m·g·tan(CTL_MAX_TILT) cannot be held and
+    blows the vehicle away. A study may want that, so it is accepted; the pilot is told."""
+    from autopilot.params import ParamStore
+    from autopilot.vehicle import Vehicle
+
+    v = Vehicle(ParamStore(None))
+    said = []
+    v.commander.notify = lambda sev, t: said.append((sev, t))
+    veh = v.core.vehicle
+    hold = veh.mass * veh.gravity * math.tan(0.6)
+    assert v.set_param("SIM_WIND_N", 0.9 * hold) == "" and said == []
+    assert v.set_param("SIM_WIND_E", 0.9 * hold) == ""  # 1.27 × hold together
+    assert said and said[-1][0] == "warning" and "exceeds" in said[-1][1] and "CTL_MAX_TILT" in said[-1][1]
+    assert v.params["SIM_WIND_E"] == pytest.approx(0.9 * hold)

@@ -14,7 +14,9 @@ velocity (and, for LQI, integral) errors equals K_φφ·φ_implied (K_θθ·θ_i
 linear law asks for an unbounded tilt when the errors are large (a 1.9 m/s velocity step
 asks LQI for 70°), and the vehicle flips. That outer part is clamped to what the law
 would command for an implied tilt of ``max_tilt`` (``CTL_MAX_TILT``, 0.6 rad, the PD
-cascade's limit). In the linear range it changes nothing.
+cascade's limit). In the linear range it changes nothing. With the acceleration feed-forward
+(``CTL_ACC_FF``) the reference attitude is clamped to the limit too, and the outer part to
+what is left of it, so reference plus outer part stays within ``max_tilt``.
 """
 
 from __future__ import annotations
@@ -94,8 +96,9 @@ def state_error(x, ref, gains, e):
     theta_r = 0.0
     if gains[G_ACC_FF] != 0.0:
         g = gains[G_G]
-        theta_r = (c * ref[6] + s * ref[7]) / g
-        phi_r = -(-s * ref[6] + c * ref[7]) / g
+        tilt = gains[G_MAX_TILT]
+        theta_r = clamp((c * ref[6] + s * ref[7]) / g, -tilt, tilt)
+        phi_r = clamp(-(-s * ref[6] + c * ref[7]) / g, -tilt, tilt)
     e[6] = x[PHI] - phi_r
     e[7] = x[THETA] - theta_r
     e[8] = wrap_pi(psi - ref[9])
@@ -118,6 +121,8 @@ def outer_terms(gains, e, u_out):
 def finish(gains, x, e, u_out, st):
     """Clamp the outer roll/pitch torques to the tilt limit, add −K[:, 6:12] e[6:12] and m g.
 
+    The clamp bounds the set-point the law implies, reference attitude (the acceleration
+    feed-forward's, itself within the limit) plus outer part, to ±``max_tilt``.
     Writes the roll/pitch set-points the law implies to ``st[S_PHI_D]``, ``st[S_THETA_D]``
     and returns the side each clamp bound on for U2 and U3 (+1, −1, or 0 where it did not).
     """
@@ -125,12 +130,14 @@ def finish(gains, x, e, u_out, st):
     sides = [0.0, 0.0]
     for i, col in ((1, 6), (2, 7)):
         k = gains[G_K + 12 * i + col]
-        lim = abs(k) * tilt
-        if u_out[i] > lim:
+        att_ref = x[col] - e[col]
+        a, b = k * (-tilt - att_ref), k * (tilt - att_ref)  # the outer torque for set-points ∓tilt
+        lo, hi = min(a, b), max(a, b)
+        if u_out[i] > hi:
             sides[i - 1] = 1.0
-        elif u_out[i] < -lim:
+        elif u_out[i] < lo:
             sides[i - 1] = -1.0
-        u_out[i] = clamp(u_out[i], -lim, lim)
+        u_out[i] = clamp(u_out[i], lo, hi)
         # −K_ii (x_i − x_i,ref) + outer = −K_ii (x_i − set-point): set-point = x_i,ref + outer / K_ii
         st[S_PHI_D + i - 1] = (x[col] - e[col]) + (u_out[i] / k if k != 0.0 else 0.0)
     for i in range(4):
