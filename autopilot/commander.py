@@ -540,16 +540,11 @@ class Commander:
         def make(t):
             x, y, z = self._ref_pos()
             v = float(self.params["MPC_Z_VEL_UP"])
+            # Off the ground at once (a vertical acceleration step asks for no tilt): a reference
+            # that eases upwards leaves the vehicle light on the ground, where the world's
+            # contact and sensor noise rock it (the typical world's LQR then did not lift off).
             return LineMove(
-                (x, y, max(z, 0.0)),
-                (x, y, alt),
-                v,
-                self._acc(),
-                t,
-                self._ref_yaw(),
-                None,
-                self._yaw_rate(),
-                self._jerk(),
+                (x, y, max(z, 0.0)), (x, y, alt), v, self._acc(), t, self._ref_yaw(), None, self._yaw_rate()
             )
 
         return self._after_braking(make)
