@@ -102,7 +102,7 @@ TABLE: tuple[Param, ...] = (
         80.0,
         4.0,
         "Jerk limit of the shaping (norm of the acceleration's change) and of the auto modes' straight legs "
-        "(go-to, takeoff, land, return, mission).",
+        "(go-to, land, return, mission; a takeoff leaves the ground at once).",
         "shape",
     ),
     _f("MPC_YAWRAUTO_MAX", "deg/s", 1.0, 360.0, 60.0, "Yaw rate limit of shaped yaw and yaw-rate setpoints.", "shape"),
