@@ -64,8 +64,8 @@ class GlobalPositionInt(Stream):
 
 
 class Altitude(Stream):
-    """ALTITUDE: the estimate's height, AMSL, in the local frame (up) and above home; terrain is
-    the flat ground at home's altitude, so the height above it is the relative one; no range
+    """ALTITUDE: the estimate's height, AMSL, in the local frame (up) and above home; the terrain
+    is the world's flat ground (local z 0), so the height above it is the local one; no range
     sensor, so no bottom clearance (NaN). 10 Hz on both links (PX4: 1 Hz to ground stations):
     once QGroundControl has an ALTITUDE it shows its altitudes from it alone, and its fly view
     refreshes at 10 Hz."""
@@ -76,7 +76,7 @@ class Altitude(Stream):
         z = float(v.core.est[Z])
         amsl = v.home.local_z_to_amsl(z)
         rel = z - v.home.home_local()[2]
-        return M.MAVLink_altitude_message(v.time_usec, amsl, amsl, z, rel, rel, math.nan)
+        return M.MAVLink_altitude_message(v.time_usec, amsl, amsl, z, rel, z, math.nan)
 
 
 class GpsGlobalOrigin(Stream):
