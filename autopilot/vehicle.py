@@ -140,10 +140,6 @@ class Vehicle:
             self.core.select(int(self.params[name]))
         elif group in design_groups():
             self.core.redesign()
-        elif group == "shape":
-            from .shaping import limits_from_params
-
-            self.commander.limits[:] = limits_from_params(self.params)  # every shaper reads this array
         elif name in ("SIM_WIND_N", "SIM_WIND_E", "SIM_WIND_D"):
             self._apply_wind()
         elif group == "world":
@@ -156,10 +152,10 @@ class Vehicle:
             self.battery.capacity_mah = float(self.params[name])
         elif name == "BAT_N_CELLS":
             self.battery.cells = int(self.params[name])
-        if name == "CTL_MAX_TILT":  # it also caps the references' horizontal acceleration
+        if group == "shape" or name == "CTL_MAX_TILT":  # the tilt limit caps the references' acceleration
             from .shaping import limits_from_params
 
-            self.commander.limits[:] = limits_from_params(self.params)
+            self.commander.limits[:] = limits_from_params(self.params)  # every shaper reads this array
 
     def _apply_wind(self) -> None:
         n, e = float(self.params["SIM_WIND_N"]), float(self.params["SIM_WIND_E"])
